@@ -1,0 +1,72 @@
+"""What every command shares: exit codes, one-line errors for user mistakes, option validation."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any, NoReturn, TypeVar
+
+import typer
+from rich.console import Console
+
+from ..config import SETUP_NAMES, ConfigError
+
+EXIT_OK = 0
+EXIT_FAIL = 1  # a verdict failed, or a probe did not find every node
+EXIT_USAGE = 2  # bad input: YAML, CLI options
+EXIT_BUS = 3  # the CAN bus cannot be opened
+EXIT_INTERRUPTED = 130
+
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+console = Console(highlight=False)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class UserError(Exception):
+    """A mistake the user can fix (an option, a file); shown as one line, never a traceback."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_USAGE):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+def fail(message: str, exit_code: int = EXIT_USAGE) -> NoReturn:
+    err_console.print(f"[bold red]error:[/] {message}", markup=True)
+    raise typer.Exit(exit_code)
+
+
+def guarded(fn: F) -> F:
+    """Turn user mistakes into one-line errors with the right exit code."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except ConfigError as exc:
+            for line in exc.problems:
+                err_console.print(f"error: {line}", markup=False)
+            raise typer.Exit(EXIT_USAGE) from None
+        except UserError as exc:
+            err_console.print(f"error: {exc}", markup=False)
+            raise typer.Exit(exc.exit_code) from None
+        except KeyboardInterrupt:
+            err_console.print("interrupted", markup=False)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+
+    return wrapper  # type: ignore[return-value]
+
+
+def check_choice(value: str, choices: tuple[str, ...], option: str) -> str:
+    if value not in choices:
+        raise UserError(f"{option}: expected one of {', '.join(choices)}, found {value!r}")
+    return value
+
+
+def check_setup(value: str) -> str:
+    return check_choice(value, SETUP_NAMES, "--setup")
+
+
+def is_tty() -> bool:
+    return sys.stdout.isatty()

@@ -1,0 +1,29 @@
+"""Configuration: profile and scenario schemas, YAML loading, built-in lookup."""
+
+from .errors import ConfigError
+from .loader import (
+    DEFAULT_PROFILE,
+    Loaded,
+    builtin_names,
+    check_files,
+    load_profile,
+    load_scenario,
+    resolve,
+)
+from .profile import SETUP_NAMES, Profile, Setup
+from .scenario import Scenario
+
+__all__ = [
+    "DEFAULT_PROFILE",
+    "SETUP_NAMES",
+    "ConfigError",
+    "Loaded",
+    "Profile",
+    "Scenario",
+    "Setup",
+    "builtin_names",
+    "check_files",
+    "load_profile",
+    "load_scenario",
+    "resolve",
+]

@@ -1,0 +1,129 @@
+# The lab crawler of Uth et al. (2025), "Slip Prevention for Offshore External Crawler Robots".
+# Every parameter says where it comes from: "paper: <table/equation/section>", "datasheet: ...",
+# or "estimate: <why>" where the paper leaves it out. Estimates are calibrated so that the model
+# reproduces the paper's simulation facts (docs/model.md explains the calibration).
+schema_version: 1
+name: lab-crawler
+description: One clamp of the SubC Partners pipe crawler on a 1.08 m member, three EPOS4-driven drivetrains.
+
+crawler:
+  member_diameter_m: {value: 1.08, source: "paper: Section 2 (test member)"}
+  rest_angle_rad: {value: -1.1, source: "paper: Section 5.3 (equilibrium position, start of every test)"}
+  mass_kg: {value: 80.0, source: "estimate: aluminium clamp frame, arms, piston and three drivetrains"}
+  inertia_kgm2: {value: 20.0, source: "estimate: mass at about 0.5 m from the member axis"}
+  com_distance_m: {value: 0.25, source: "estimate: centre of mass offset from the member axis"}
+  wheel_radius_m: {value: 0.04, source: "estimate: 80 mm wheels"}
+  wheel_inertia_kgm2: {value: 0.25, source: "estimate: rotor inertia reflected through 353*21/15"}
+  wheel_viscous_nms_per_rad: {value: 0.5, source: "estimate: gearbox drag"}
+  rolling_resistance_coeff: {value: 0.01, source: "estimate: rubber wheel on steel"}
+  viscous_friction_ns_per_rad: {value: 10.0, source: "estimate: drive viscous friction"}
+  rolling_smoothing_rad_s: {value: 0.005, source: "estimate: smooth sign of rolling friction near standstill"}
+  slip_relaxation_m: {value: 0.0, source: "estimate: placeholder"}
+
+clamp:
+  drivetrain_angle_deg: {value: 116.0, source: "paper: Section 5.1 (measured beta, nominally 120)"}
+  piston_force_n: {value: 6000.0, source: "estimate: hydraulic piston force giving several kN per wheel pair"}
+  l_1a_m: {value: 0.3, source: "estimate: placeholder"}
+  l_la_m: {value: 0.3, source: "estimate: placeholder"}
+  l_3b_m: {value: 0.3, source: "estimate: placeholder"}
+  l_rb_m: {value: 0.3, source: "estimate: placeholder"}
+  l_2c_m: {value: 0.3, source: "estimate: placeholder"}
+  l_rc_m: {value: 0.3, source: "estimate: placeholder"}
+  l_pc_m: {value: 0.3, source: "estimate: placeholder"}
+  l_lc_m: {value: 0.3, source: "estimate: placeholder"}
+  normal_force_reduction: {value: [0.1412, 0.0170, 0.0930], source: "paper: Table 2"}
+
+drive:
+  gear_internal: {value: 353.0, source: "paper: Section 2.1 / Eq. 1"}
+  gear_shaft: {value: 1.4, source: "paper: Section 2.1 / Eq. 1 (shaft-to-shaft 15:21)"}
+  torque_continuous_nm: {value: 42.0, source: "paper: Section 2.1 (continuous at the wheel shaft)"}
+  torque_short_nm: {value: 54.0, source: "paper: Section 7 (3wd limit in simulation)"}
+  torque_max_nm: {value: 84.0, source: "paper: Section 7 (2wd limit, the motors' maximum)"}
+
+drivetrains:
+  - {drivetrain: 1, node_id: {value: 5, source: "convention: lab CAN set-up (design card)"}}
+  - {drivetrain: 2, node_id: {value: 6, source: "convention: lab CAN set-up (design card)"}}
+  - {drivetrain: 3, node_id: {value: 7, source: "convention: lab CAN set-up (design card)"}}
+
+wheels:
+  - {b: 91.87, c: 0.07, d: 2.73, e: 1.01, source: "paper: Table 3, wheel 1"}
+  - {b: 8.92, c: 1.94, d: 0.13, e: 0.79, source: "paper: Table 3, wheel 2"}
+  - {b: 968.10, c: 0.98, d: 0.19, e: 1.00, source: "paper: Table 3, wheel 3"}
+
+sensors:
+  imu_rate_hz: {value: 43.0, source: "paper: Table 1"}
+  imu_noise_var_rad2_s2: {value: 1.77e-6, source: "paper: Table 1"}
+  encoder_rate_hz: {value: 50.0, source: "paper: Table 1"}
+  encoder_noise_var_rad2: {value: 0.0, source: "paper: Table 1 (~0)"}
+  torque_rate_hz: {value: 50.0, source: "paper: Table 1"}
+  torque_noise_var_nm2: {value: 4.85e-8, source: "paper: Table 1"}
+
+setups:
+  1wd:
+    driven: [2]
+    torque_limit_nm: {value: 84.0, source: "paper: Section 7 (motor maximum; 1wd was never tested)"}
+    open_loop_torque_nm: {value: 84.0, source: "paper: Section 7"}
+    description: motor on drivetrain 2 only (the original hydraulic layout)
+  2wd:
+    driven: [1, 3]
+    torque_limit_nm: {value: 84.0, source: "paper: Section 7 (2wd motors get 84 Nm)"}
+    open_loop_torque_nm: {value: 84.0, source: "paper: Section 8 (CT value)"}
+    description: motors on drivetrains 1 and 3
+  3wd:
+    driven: [1, 2, 3]
+    torque_limit_nm: {value: 54.0, source: "paper: Section 7 (3wd motors get 54 Nm)"}
+    open_loop_torque_nm: {value: 54.0, source: "paper: Section 8 (CT value)"}
+    description: motors on drivetrains 1, 2 and 3
+
+controllers:
+  rate_hz: {value: 50.0, source: "paper: Section 8 (50 Hz loop)"}
+  pid:
+    kp: {value: 2436.0, source: "paper: Table 4"}
+    ki: {value: 1241.0, source: "paper: Table 4"}
+    kd: {value: -1.006, source: "paper: Table 4"}
+    n: {value: 552.8, source: "paper: Table 4"}
+  slip:
+    k: {value: 6.0, source: "paper: Table 5"}
+    a: {value: 40.0, source: "paper: Table 5"}
+    rho_r: {value: 20.0, source: "paper: Table 5"}
+    desired_slip: {value: 0.07, source: "paper: Table 5 / Eq. 28"}
+    observer_time_constant_s: {value: 0.03, source: "paper: Table 5"}
+    supervisor_on: {value: 0.10, source: "paper: Eq. 14"}
+    supervisor_off: {value: 0.05, source: "paper: Eq. 14"}
+    switching: sign
+    boundary_layer: {value: 0.02, source: "estimate: slip-error width of the saturation band (boundary switching only)"}
+
+can:
+  interface: socketcan
+  channel: can0
+  bitrate: {value: 1000000, source: "datasheet: EPOS4 factory default 1 Mbit/s"}
+  master_node_id: {value: 1, source: "convention: the bench's own heartbeat ID, unused by drives and IMU"}
+  master_heartbeat_ms: {value: 100, source: "estimate: sent by the control loop"}
+  drive_heartbeat_ms: {value: 100, source: "estimate: 0x1017 on each drive"}
+  drive_consumer_timeout_ms: {value: 300, source: "estimate: 3 missed master heartbeats stop the drives (0x1016)"}
+  master_consumer_timeout_ms: {value: 300, source: "estimate: 3 missed drive heartbeats stop the run"}
+  sdo_timeout_s: {value: 0.5, source: "estimate: generous for a 1 Mbit/s bus"}
+  stale_cycles: {value: 5, source: "estimate: 5 cycles without a TPDO is a lost drive"}
+  drive:
+    device_type: {value: 0x00020192, source: "datasheet: EPOS4 0x1000 (CiA 402 servo drive)"}
+    vendor_id: {value: 0x000000FB, source: "datasheet: maxon vendor ID 0x1018:01"}
+    product_code: {value: 0x65520000, source: "datasheet: EPOS4 50/15 0x1018:02"}
+    revision: {value: null, source: "convention: any firmware revision is accepted"}
+    motor_rated_torque_unm: {value: 85000, source: "estimate: 42 Nm continuous (paper) / (353*1.4) = 0.0850 Nm; 2000 per mille then equals 84 Nm"}
+    nominal_current_ma: {value: 3000, source: "estimate: maxon EC motor of this size"}
+    torque_constant_unm_per_a: {value: 28300, source: "estimate: rated torque / nominal current"}
+    encoder_increments_per_rev: {value: 4096, source: "guess: 1024-count encoder, quadrature; read 0x3000:05 on the drive"}
+    velocity_unit: {value: 0x00B44700, source: "datasheet: EPOS4 default velocity unit rpm"}
+    comm_loss_action: {value: 3, source: "datasheet: 0x6007 = 3, quick stop on lost heartbeat"}
+  imu_node_id: {value: 120, source: "convention: lab CAN set-up (design card)"}
+  imu_stale_s: {value: 0.2, source: "estimate: about 9 missed IMU samples at 43 Hz"}
+  imu:
+    kind: canopen-tpdo
+    can_id: 0x1F8
+    byte_offset: 4
+    dtype: int16
+    scale: 1.0e-4
+    unit: rad_s
+    sign: 1
+    bias_rad_s: 0.0
+    source: "guess: CANopen-style TPDO1 of node 120 with gyro x, y, z as int16 at 1e-4 rad/s; a candump of the real sensor settles it"
