@@ -1,0 +1,71 @@
+"""Trial plots like the paper's Figs. 16-18: velocity vs reference, slip per wheel, torque per wheel."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+MOVING_AVERAGE_SAMPLES = 50  # the paper's plots use a 50-sample moving average
+
+
+def moving_average(x: np.ndarray, n: int = MOVING_AVERAGE_SAMPLES) -> np.ndarray:
+    """Trailing moving average over up to n samples (shorter at the start, same length as x)."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return x
+    c = np.cumsum(np.insert(np.nan_to_num(x), 0, 0.0))
+    idx = np.arange(1, x.size + 1)
+    lo = np.maximum(idx - n, 0)
+    return (c[idx] - c[lo]) / (idx - lo)
+
+
+def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven: list[int]) -> list[Path]:
+    """Write velocity.png, slip.png and torque.png into out_dir; return their paths."""
+    out_dir = Path(out_dir)
+    t = signals["t_s"]
+    ref = signals["reference_rad_s"]
+    paths: list[Path] = []
+
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.fill_between(t, 0.8 * ref, 1.2 * ref, color="0.85", label="reference ±20 %")
+    ax.plot(t, ref, "k--", lw=1, label="reference")
+    ax.plot(t, signals["crawler_rate_rad_s"], lw=0.8, alpha=0.5, label="crawler rate (IMU)")
+    ax.plot(t, moving_average(signals["crawler_rate_rad_s"]), lw=1.5, label="50-sample average")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("crawler velocity [rad/s]")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    paths.append(_save(fig, out_dir / "velocity.png"))
+
+    for kind, ylabel, fname in (
+        ("slip", "slip λ [-]", "slip.png"),
+        ("torque_cmd_nm", "wheel torque [Nm]", "torque.png"),
+    ):
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for w in (1, 2, 3):
+            if w not in driven:
+                continue
+            y = signals[f"wheel{w}_{kind}"]
+            ax.plot(t, moving_average(y), lw=1.2, label=f"wheel {w} (50-sample average)")
+            if kind == "torque_cmd_nm" and f"wheel{w}_torque_meas_nm" in signals:
+                ax.plot(t, signals[f"wheel{w}_torque_meas_nm"], lw=0.6, alpha=0.4, label=f"wheel {w} measured")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.legend(loc="best", fontsize=8)
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out_dir / fname))
+    return paths
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
