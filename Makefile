@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench clean test-vcan
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawlerbench tests benchmarks
 	$(PY) -m pytest -q
+
+# the vcan tier (real SocketCAN): directly if vcan0 exists or can be made, else in a VM (docs/ci.md)
+test-vcan: $(STAMP)
+	VCAN_PYTHON=$(abspath $(PY)) bash scripts/vcan-vm
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check crawlerbench tests benchmarks

@@ -10,6 +10,7 @@ from typing import Any, NoReturn, TypeVar
 import typer
 from rich.console import Console
 
+from ..bus.open import BusOpenError
 from ..config import SETUP_NAMES, ConfigError
 
 EXIT_OK = 0
@@ -51,6 +52,9 @@ def guarded(fn: F) -> F:
         except UserError as exc:
             err_console.print(f"error: {exc}", markup=False)
             raise typer.Exit(exc.exit_code) from None
+        except BusOpenError as exc:
+            err_console.print(f"error: {exc}", markup=False)
+            raise typer.Exit(EXIT_BUS) from None
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
             raise typer.Exit(EXIT_INTERRUPTED) from None

@@ -32,8 +32,8 @@ class CrawlerBody(Strict):
     rolling_smoothing_rad_s: Sourced[PositiveFloat] = Field(
         description="crawler rate over which rolling friction's sign is smoothed (tanh)"
     )
-    slip_relaxation_m: Sourced[NonNegativeFloat] = Field(
-        description="relaxation length of the slip; 0 = instantaneous slip (stiff)"
+    slip_speed_floor_m_s: Sourced[PositiveFloat] = Field(
+        description="speed floor of the slip denominators (Eq. 12) at standstill"
     )
 
 
@@ -119,6 +119,13 @@ class SlipParams(Strict):
     supervisor_off: Sourced[PositiveFloat]
     switching: Literal["sign", "boundary"] = "sign"
     boundary_layer: Sourced[PositiveFloat]
+    transfer_time_constant_s: Sourced[PositiveFloat] = Field(
+        default_factory=lambda: Sourced[float](
+            value=0.04,
+            source="estimate: bumpless hand-over PID <-> slip law, two 50 Hz samples (paper silent)",
+        ),
+        description="decay of the torque offset kept at a supervisor hand-over (no torque jump)",
+    )
 
     @model_validator(mode="after")
     def _hysteresis(self) -> SlipParams:
@@ -174,6 +181,18 @@ class Can(Strict):
     master_consumer_timeout_ms: Sourced[PositiveFloat]
     sdo_timeout_s: Sourced[PositiveFloat]
     stale_cycles: Sourced[int]
+    transition_timeout_s: Sourced[PositiveFloat] = Field(
+        default_factory=lambda: Sourced[float](
+            value=0.5, source="estimate: one CiA 402 state change takes a few cycles; 0.5 s is generous"
+        ),
+        description="timeout of each CiA 402 transition during bring-up and stop",
+    )
+    bring_up_timeout_s: Sourced[PositiveFloat] = Field(
+        default_factory=lambda: Sourced[float](
+            value=5.0, source="estimate: from NMT start to torque streaming on all drives"
+        ),
+        description="overall limit from NMT start to torque streaming",
+    )
     drive: DriveIdentity
     imu_node_id: Sourced[int]
     imu_stale_s: Sourced[PositiveFloat]

@@ -47,6 +47,47 @@ class TractionPoint(Strict):
     force_n: float
 
 
+FaultKind = Literal[
+    "drop-node", "drop-frames", "delay-frames", "corrupt-frames", "emcy", "drive-fault", "imu-silence", "imu-stuck",
+    "bus-off",
+]
+FAULT_KINDS: tuple[str, ...] = (
+    "drop-node", "drop-frames", "delay-frames", "corrupt-frames", "emcy", "drive-fault", "imu-silence", "imu-stuck",
+    "bus-off",
+)
+ONE_SHOT_FAULTS: tuple[str, ...] = ("emcy", "drive-fault")  # events, not conditions: no 'until'
+NODE_FAULTS: tuple[str, ...] = ("drop-node", "emcy", "drive-fault")  # need 'node'
+
+
+class Fault(Strict):
+    """One injected fault of the simulated plant (sim/faults.py): from ``at`` until ``until`` (seconds of
+    scenario time, or radians of crawler angle when ``by: angle``); one-shot kinds fire once at ``at``."""
+
+    kind: FaultKind
+    by: Literal["time", "angle"] = "time"
+    at: float
+    until: float | None = None
+    node: int | None = Field(default=None, ge=1, le=127, description="CANopen node ID (frame faults: all if unset)")
+    share: float = Field(default=1.0, gt=0.0, le=1.0, description="fraction of frames dropped/delayed/corrupted")
+    delay_ms: NonNegativeFloat = 0.0
+    code: int | None = Field(default=None, ge=0, le=0xFFFF, description="EMCY / drive-fault error code")
+    source: str = ""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Fault:
+        if self.kind in NODE_FAULTS and self.node is None:
+            raise ValueError(f"a 'node' for fault kind {self.kind}")
+        if self.kind in ONE_SHOT_FAULTS and self.until is not None:
+            raise ValueError(f"no 'until' for the one-shot fault kind {self.kind}")
+        if self.kind == "delay-frames" and not self.delay_ms > 0:
+            raise ValueError("a 'delay_ms' > 0 for fault kind delay-frames")
+        if self.until is not None and self.by == "time" and not self.until > self.at:
+            raise ValueError("'until' after 'at'")
+        if self.until is not None and self.until == self.at:
+            raise ValueError("'until' different from 'at'")
+        return self
+
+
 class Scenario(Strict):
     schema_version: Literal[1]
     name: str
@@ -69,4 +110,5 @@ class Scenario(Strict):
     traction_schedule: list[TractionPoint] | None = Field(
         default=None, description="imposed traction per wheel over time (observer test, Fig. 14)"
     )
+    faults: list[Fault] = Field(default=[], description="faults injected by the simulated plant (sim/faults.py)")
     source: str = ""

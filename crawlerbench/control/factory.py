@@ -5,13 +5,61 @@ from __future__ import annotations
 from ..config import Profile, Scenario
 from .base import Controller, TorqueLimiter, driven_mask
 from .open_loop import OpenLoop
+from .pid import Pid, PidController
+from .slip import SlipController, SlipLawParams
 
 CONTROLLER_NAMES: tuple[str, ...] = ("open-loop", "pid", "slip")
+# Below this share of the reference contact speed the slip is not estimated: the 43 Hz IMU's
+# sample-and-hold lag alone reads as >10 % slip while the crawler accelerates from rest.
+SPEED_FLOOR_SHARE = 0.1
 
 
 def make_limiter(profile: Profile, setup: str) -> TorqueLimiter:
     s = profile.setup(setup)
     return TorqueLimiter(s.torque_limit_nm.value, driven_mask(s.driven))
+
+
+def make_pid(profile: Profile, setup: str) -> Pid:
+    """Table 4 gains; anti-windup against the setup's torque limit."""
+    g = profile.controllers.pid
+    limit = profile.setup(setup).torque_limit_nm.value
+    return Pid(g.kp.value, g.ki.value, g.kd.value, g.n.value, limit_nm=limit)
+
+
+def slip_law_params(profile: Profile, switching: str | None = None) -> SlipLawParams:
+    """Table 5 / Eq. 14 values from the profile; ``switching`` overrides ``slip.switching``."""
+    s = profile.controllers.slip
+    return SlipLawParams(
+        k_per_s=s.k.value,
+        a=s.a.value,
+        rho_nm=s.rho_r.value,
+        desired_slip=s.desired_slip.value,
+        observer_time_constant_s=s.observer_time_constant_s.value,
+        supervisor_on=s.supervisor_on.value,
+        supervisor_off=s.supervisor_off.value,
+        switching=switching or s.switching,
+        boundary_layer=s.boundary_layer.value,
+        transfer_time_s=s.transfer_time_constant_s.value,
+    )
+
+
+def make_slip(profile: Profile, setup: str, scenario: Scenario, switching: str | None = None) -> SlipController:
+    """PID + supervised sliding-mode law; the nominal model is the plant's, at the scenario's
+    clamping force and member angle but at xi = 1 (the controller does not know the surface)."""
+    from ..model.params import plant_params  # the model layer imports config only
+    from .nominal import nominal_model
+
+    params = plant_params(profile, setup, scenario)
+    floor_m_s = SPEED_FLOOR_SHARE * abs(scenario.reference_rad_s) * params.contact_radius_m
+    floor_m_s = max(floor_m_s, params.slip_speed_floor_m_s)
+    return SlipController(
+        make_pid(profile, setup),
+        make_limiter(profile, setup),
+        nominal_model(params),
+        slip_law_params(profile, switching),
+        scenario.reference_rad_s,
+        speed_floor_m_s=floor_m_s,
+    )
 
 
 def make_controller(
@@ -29,4 +77,8 @@ def make_controller(
         )
         default = profile.setup(setup).open_loop_torque_nm.value
         return OpenLoop(default if torque_nm is None else torque_nm, limiter, schedule=schedule)
+    if name == "pid":
+        return PidController(make_pid(profile, setup), limiter, scenario.reference_rad_s)
+    if name == "slip":
+        return make_slip(profile, setup, scenario)
     raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLER_NAMES)}")

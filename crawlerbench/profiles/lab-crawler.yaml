@@ -9,28 +9,28 @@ description: One clamp of the SubC Partners pipe crawler on a 1.08 m member, thr
 crawler:
   member_diameter_m: {value: 1.08, source: "paper: Section 2 (test member)"}
   rest_angle_rad: {value: -1.1, source: "paper: Section 5.3 (equilibrium position, start of every test)"}
-  mass_kg: {value: 80.0, source: "estimate: aluminium clamp frame, arms, piston and three drivetrains"}
-  inertia_kgm2: {value: 20.0, source: "estimate: mass at about 0.5 m from the member axis"}
-  com_distance_m: {value: 0.25, source: "estimate: centre of mass offset from the member axis"}
-  wheel_radius_m: {value: 0.04, source: "estimate: 80 mm wheels"}
-  wheel_inertia_kgm2: {value: 0.25, source: "estimate: rotor inertia reflected through 353*21/15"}
-  wheel_viscous_nms_per_rad: {value: 0.5, source: "estimate: gearbox drag"}
-  rolling_resistance_coeff: {value: 0.01, source: "estimate: rubber wheel on steel"}
-  viscous_friction_ns_per_rad: {value: 10.0, source: "estimate: drive viscous friction"}
-  rolling_smoothing_rad_s: {value: 0.005, source: "estimate: smooth sign of rolling friction near standstill"}
-  slip_relaxation_m: {value: 0.0, source: "estimate: placeholder"}
+  mass_kg: {value: 120.0, source: "estimate: aluminium clamp frame, two arms, hydraulic piston and three drivetrains with motors; calibrated with com_distance_m so gravity at 1 rad from rest still leaves the 3wd PID torque headroom (docs/model.md)"}
+  inertia_kgm2: {value: 60.0, source: "estimate: 120 kg at a radius of gyration of about 0.7 m about the member axis"}
+  com_distance_m: {value: 0.20, source: "estimate: the frame is nearly balanced around the member; L1*m*g = 235 Nm (docs/model.md)"}
+  wheel_radius_m: {value: 0.035, source: "estimate: 70 mm nylon wheels; calibrated so 3 x 54 Nm leaves torque headroom over the rolling resistance (docs/model.md)"}
+  wheel_inertia_kgm2: {value: 5.0, source: "estimate: rotor + gearhead about 2e-5 kg m2 (maxon EC with GP 52 C class) reflected through (353*1.4)^2 = 2.44e5; calibrated so the paper's Kp = 2436 gives a loop crossover near 40 rad/s at 50 Hz (docs/model.md)"}
+  wheel_viscous_nms_per_rad: {value: 6.0, source: "estimate: gearhead drag of about 4.6 Nm at the wheel at 0.05 rad/s crawler rate (0.77 rad/s wheel speed), i.e. some 90 % efficiency at 42 Nm"}
+  rolling_resistance_coeff: {value: 0.0963, source: "estimate: calibrated (docs/model.md): resistance of about 80 % of the 3wd traction capacity at the rest angle, so 3wd+PID slips between xi 0.9 and 0.53 and 2wd is marginal at xi 1 (Table 6); nylon wheels with embedded sand grains and a 5.2 deg shaft misalignment scrub"}
+  viscous_friction_ns_per_rad: {value: 100.0, source: "estimate: small drive viscous friction (5 N at 0.05 rad/s)"}
+  rolling_smoothing_rad_s: {value: 0.005, source: "estimate: smooth sign of rolling friction near standstill (10 % of the reference rate)"}
+  slip_speed_floor_m_s: {value: 0.001, source: "estimate: 4 % of the 2.7 cm/s contact speed at 0.05 rad/s; guards Eq. 12 at standstill"}
 
 clamp:
   drivetrain_angle_deg: {value: 116.0, source: "paper: Section 5.1 (measured beta, nominally 120)"}
-  piston_force_n: {value: 6000.0, source: "estimate: hydraulic piston force giving several kN per wheel pair"}
-  l_1a_m: {value: 0.3, source: "estimate: placeholder"}
-  l_la_m: {value: 0.3, source: "estimate: placeholder"}
-  l_3b_m: {value: 0.3, source: "estimate: placeholder"}
-  l_rb_m: {value: 0.3, source: "estimate: placeholder"}
-  l_2c_m: {value: 0.3, source: "estimate: placeholder"}
-  l_rc_m: {value: 0.3, source: "estimate: placeholder"}
-  l_pc_m: {value: 0.3, source: "estimate: placeholder"}
-  l_lc_m: {value: 0.3, source: "estimate: placeholder"}
+  piston_force_n: {value: 12500.0, source: "estimate: hydraulic cylinder of 40 mm bore at 100 bar; gives wheel-pair forces of 9-11 kN, so 5 kN load cells saturate on some wheels (Fig. 8)"}
+  l_1a_m: {value: 0.20, source: "estimate: arm joint A to wheel 1 contact line"}
+  l_la_m: {value: 0.25, source: "estimate: arm joint A to the left link"}
+  l_3b_m: {value: 0.20, source: "estimate: arm joint B to wheel 3 contact line (mirror of A)"}
+  l_rb_m: {value: 0.25, source: "estimate: arm joint B to the right link (mirror of A)"}
+  l_2c_m: {value: 0.15, source: "estimate: joint C to wheel 2 contact line"}
+  l_rc_m: {value: 0.35, source: "estimate: joint C to the right link"}
+  l_pc_m: {value: 0.12, source: "estimate: joint C to the piston line; with l_2c sets N2 = 0.8 F_P before gravity"}
+  l_lc_m: {value: 0.35, source: "estimate: joint C to the left link (mirror of right)"}
   normal_force_reduction: {value: [0.1412, 0.0170, 0.0930], source: "paper: Table 2"}
 
 drive:
@@ -104,6 +104,8 @@ can:
   master_consumer_timeout_ms: {value: 300, source: "estimate: 3 missed drive heartbeats stop the run"}
   sdo_timeout_s: {value: 0.5, source: "estimate: generous for a 1 Mbit/s bus"}
   stale_cycles: {value: 5, source: "estimate: 5 cycles without a TPDO is a lost drive"}
+  transition_timeout_s: {value: 0.5, source: "estimate: one CiA 402 state change takes a few cycles; 0.5 s is generous"}
+  bring_up_timeout_s: {value: 5.0, source: "estimate: from NMT start to torque streaming on all drives"}
   drive:
     device_type: {value: 0x00020192, source: "datasheet: EPOS4 0x1000 (CiA 402 servo drive)"}
     vendor_id: {value: 0x000000FB, source: "datasheet: maxon vendor ID 0x1018:01"}

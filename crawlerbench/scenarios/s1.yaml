@@ -11,5 +11,5 @@ clamping_force_scale: 1.0
 surface:
   by: time
   schedule:
-    - {at: 0.0, xi: 0.8}
-  source: "estimate: no curve was fitted on S1; xi = 0.8 gives less traction than NOM, consistent with the higher 2wd slip on S1 in Table 7"
+    - {at: 0.0, xi: 0.88}
+  source: "estimate: no curve was fitted on S1; xi = 0.88 is calibrated (docs/model.md) so that 3wd still drives with more slip than on NOM, 2wd slips from the start on S1 and cannot start on S2 (Table 7)"

@@ -11,5 +11,5 @@ clamping_force_scale: 0.6
 surface:
   by: time
   schedule:
-    - {at: 0.0, xi: 0.8}
-  source: "estimate: same surface scale as s1"
+    - {at: 0.0, xi: 0.88}
+  source: "estimate: the S1 surface scale (0.88, see s1.yaml); S2 differs only by clamping_force_scale 0.6"

@@ -1,0 +1,78 @@
+"""Raw CAN traces through python-can's writers: candump ``.log`` by default, ``.blf`` / ``.asc`` by suffix.
+
+The recorder is a listener on the network's one Notifier (received frames) and is also told about
+every frame the master sends (``record_tx``), because a bus does not hand its own frames back to its
+listeners. A lock serialises the two threads that write to it.
+"""
+
+from __future__ import annotations
+
+import copy
+import threading
+import time
+from pathlib import Path
+
+import can
+
+TRACE_SUFFIXES = (".log", ".blf", ".asc")
+
+
+class TraceError(ValueError):
+    """A trace path python-can cannot write (unknown suffix, unwritable directory)."""
+
+
+def trace_path(path: str | Path) -> Path:
+    """The path with ``.log`` appended when it has no suffix; an unsupported suffix is an error."""
+    p = Path(path)
+    if not p.suffix:
+        return p.with_suffix(".log")
+    if p.suffix.lower() not in TRACE_SUFFIXES:
+        raise TraceError(f"{p}: trace suffix {p.suffix!r} not supported: expected one of {', '.join(TRACE_SUFFIXES)}")
+    return p
+
+
+class TraceRecorder(can.Listener):
+    """Writes received and sent frames to one python-can log file."""
+
+    def __init__(self, path: str | Path, channel: str = "can0"):
+        self.path = trace_path(path)
+        kwargs = {"channel": channel} if self.path.suffix.lower() == ".log" else {}
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = can.Logger(str(self.path), **kwargs)
+        except OSError as exc:
+            raise TraceError(f"{self.path}: cannot write trace: {exc.strerror}") from None
+        # BLF/ASC writers turn a channel *name* into a number (trailing digits): drop the name
+        self._drop_channel = self.path.suffix.lower() != ".log"
+        self._lock = threading.Lock()
+        self._closed = False
+        self.frames = 0
+        self.error: str | None = None
+
+    def on_message_received(self, msg: can.Message) -> None:
+        """Write one frame; a writer failure stops the trace (``error``), never the bus's notifier."""
+        if self._drop_channel and msg.channel is not None:
+            msg = copy.copy(msg)
+            msg.channel = None
+        with self._lock:
+            if self._closed:
+                return
+            try:
+                self._writer.on_message_received(msg)
+                self.frames += 1
+            except Exception as exc:  # a dead notifier thread would silence the whole bench
+                self.error = f"{self.path}: trace stopped after {self.frames} frames: {exc}"
+                self._closed = True
+
+    def record_tx(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        msg = can.Message(
+            timestamp=time.time(), arbitration_id=can_id, data=data, is_extended_id=can_id > 0x7FF,
+            is_remote_frame=remote, is_rx=False,
+        )
+        self.on_message_received(msg)
+
+    def stop(self) -> None:
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                self._writer.stop()

@@ -1,0 +1,373 @@
+"""The bench's devices as one unit: the network, the three EPOS4 drives, the IMU and the watchers.
+
+The run loop calls ``cycle(torque_nm)`` once per period; that call sends one RPDO per drive, the SYNC
+(empty: the EPOS4 consumes SYNC without a counter) and, when due, the master heartbeat — nothing is
+sent by a background task, so a stalled loop falls silent and the drives' heartbeat consumers stop the
+motors. Values come back from the TPDOs answering the previous SYNC (one cycle of latency).
+
+All three drives of the profile are set up and streamed even when a setup drives only some of them:
+undriven drives get 0 ‰ with controlword "disable voltage" (they stay switch-on disabled) but still
+report position and speed, and a missing undriven drive is still a fault, since the crawler has it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import canopen
+import numpy as np
+
+from ..bus.network import connect_network
+from ..bus.settings import BusSettings
+from ..config.profile import Profile
+from .cia402 import Cia402Timeout, Goal, State
+from .epos4 import DriveError, DriveMismatchError, Epos4Drive
+from .epos4_objects import COB_SYNC
+from .imu import Imu
+from .watchers import Emcy, EmcyWatcher, HeartbeatWatcher, MasterHeartbeat
+
+
+class BringUpError(DriveError):
+    """The bench could not reach torque streaming; the message says which device and why."""
+
+
+@dataclass(frozen=True)
+class BenchMeasurement:
+    """One cycle's view of the devices, SI units at the wheel shaft, wheels indexed by drivetrain - 1."""
+
+    t_s: float
+    cycle_index: int
+    torque_nm: np.ndarray
+    wheel_speed_rad_s: np.ndarray
+    wheel_angle_rad: np.ndarray
+    command_permille: np.ndarray
+    statusword: tuple[int | None, int | None, int | None]
+    drive_stale: np.ndarray
+    crawler_rate_rad_s: float
+    imu_age_s: float
+    imu_stale: bool
+    faults: tuple[str, ...]
+    emcy: tuple[Emcy, ...]
+
+    @property
+    def ok(self) -> bool:
+        return not self.faults
+
+
+@dataclass
+class StopReport:
+    """What ``safe_stop`` achieved: per node, whether a fresh statusword confirmed the drive is off."""
+
+    confirmed: dict[int, bool] = field(default_factory=dict)
+    final_state: dict[int, str] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def all_confirmed(self) -> bool:
+        return all(self.confirmed.values())
+
+
+def cycle_ms_for(rate_hz: float) -> int:
+    """0x60C2:01 takes whole milliseconds: the loop rate must have one."""
+    period_ms = 1000.0 / rate_hz
+    if not (1 <= round(period_ms) <= 255 and abs(period_ms - round(period_ms)) < 1e-9):
+        raise ValueError(
+            f"loop rate {rate_hz:g} Hz: expected a rate whose period is a whole number of ms in 1..255 "
+            "(0x60C2:01), e.g. 50, 100, 200, 250, 500"
+        )
+    return round(period_ms)
+
+
+class Bench:
+    """Owns the drives, IMU and watchers on one network; optionally the network itself (``open``)."""
+
+    def __init__(
+        self,
+        network: canopen.Network,
+        profile: Profile,
+        setup: str,
+        *,
+        rate_hz: float | None = None,
+        transition_timeout_s: float | None = None,
+        imu_required: bool = True,
+        clock: Callable[[], float] = time.monotonic,
+        owns_network: bool = False,
+    ):
+        self.network = network
+        self.profile = profile
+        self.setup_name = setup
+        self.rate_hz = float(rate_hz if rate_hz is not None else profile.controllers.rate_hz.value)
+        self.cycle_ms = cycle_ms_for(self.rate_hz)
+        self.period_s = self.cycle_ms / 1000.0
+        self.imu_required = imu_required
+        self._clock = clock
+        self._owns_network = owns_network
+        can_cfg = profile.can
+        if transition_timeout_s is None:
+            transition_timeout_s = can_cfg.transition_timeout_s.value
+        driven = set(profile.setup(setup).driven)
+        self.drives: list[Epos4Drive] = [
+            Epos4Drive(network, profile.node_id(dt), profile, setup, driven=dt in driven,
+                       transition_timeout_s=transition_timeout_s, clock=clock)
+            for dt in (1, 2, 3)
+        ]
+        self.node_ids = [d.node_id for d in self.drives]
+        self.imu = Imu(network, can_cfg.imu, can_cfg.imu_stale_s.value, clock=clock)
+        self.heartbeats = HeartbeatWatcher(
+            network, {n: can_cfg.master_consumer_timeout_ms.value / 1000.0 for n in self.node_ids}, clock=clock
+        )
+        self.emcy = EmcyWatcher(network, [*self.node_ids, can_cfg.imu_node_id.value], clock=clock)
+        self.master_heartbeat = MasterHeartbeat(
+            network.send_message, can_cfg.master_node_id.value, can_cfg.master_heartbeat_ms.value / 1000.0
+        )
+        self.cycle_index = 0
+        self.running = False  # brought up: stale TPDOs / IMU count as faults
+        self.started = False  # drives were NMT-started: safe_stop is due on exit
+        self._closed = False
+        self._pending_faults: list[str] = []  # found while writing, reported by the next read()
+        self._sent = np.zeros(3, dtype=np.int32)
+        self._marks = [0, 0, 0]
+        self._zero = np.zeros(3)
+
+    @classmethod
+    def open(cls, settings: BusSettings, profile: Profile, setup: str, *, trace_path: str | Path | None = None,
+             **kwargs: object) -> Bench:
+        """Open the bus (BusOpenError), start the network with an optional trace, build the bench."""
+        network = connect_network(settings, trace_path)
+        try:
+            return cls(network, profile, setup, owns_network=True, **kwargs)  # type: ignore[arg-type]
+        except Exception:
+            network.disconnect()
+            raise
+
+    # ---- bring-up -----------------------------------------------------------------------------
+    def bring_up(self, timeout_s: float | None = None) -> None:
+        """Identify, check, configure and start every drive, then cycle until torque may stream.
+
+        Raises DriveMismatchError (identity/scaling differs), DriveError (SDO), BringUpError (state
+        machine, mode display, bit 12, IMU silent). After it returns, call ``cycle`` every period.
+        """
+        if timeout_s is None:
+            timeout_s = self.profile.can.bring_up_timeout_s.value
+        problems: list[str] = []
+        for drive in self.drives:
+            drive.identify()
+            try:
+                drive.check_identity()
+            except DriveError as exc:
+                problems.append(str(exc))
+        if problems:
+            raise DriveMismatchError("; ".join(problems))
+        for drive in self.drives:
+            drive.configure(self.cycle_ms)
+        if self.profile.can.imu.kind == "canopen-tpdo":
+            self.network.send_message(0, bytes([0x01, self.profile.can.imu_node_id.value]))  # NMT start IMU
+        self.started = True
+        for drive in self.drives:
+            drive.start()
+        now = self._clock()
+        for drive in self.drives:
+            drive.machine.set_goal(Goal.ENABLED if drive.driven else Goal.DISABLED, now)
+        self.heartbeats.arm(now)
+        deadline = now + timeout_s
+        while True:
+            m = self._paced_cycle(self._zero)
+            # EMCYs are kept in m.emcy / emcy.history: a stored fault is cleared by the fault reset,
+            # and one that persists shows up as a state-machine timeout
+            emcy_lines = {str(e) for e in m.emcy}
+            hard = [f for f in m.faults if f not in emcy_lines]
+            if hard:
+                raise BringUpError("; ".join(hard))
+            pending = self._bring_up_pending(m)
+            if not pending:
+                self.running = True
+                return
+            if self._clock() > deadline:
+                raise BringUpError(f"not ready after {timeout_s:g} s: " + "; ".join(pending))
+
+    def _bring_up_pending(self, m: BenchMeasurement) -> list[str]:
+        pending = []
+        for drive in self.drives:
+            ok = drive.ready_for_torque if drive.driven else drive.statusword is not None and drive.machine.reached
+            if not ok:
+                pending.append(drive.not_ready_reason())
+        if self.imu_required and m.imu_stale:
+            f = self.profile.can.imu
+            pending.append(
+                f"IMU: no sample at CAN ID 0x{f.can_id:03X} (framing {f.kind}) within {self.imu.stale_s:g} s; "
+                "check can.imu in the profile (a candump of the sensor shows its framing)"
+            )
+        return pending
+
+    def _paced_cycle(self, torque_nm: Sequence[float] | np.ndarray) -> BenchMeasurement:
+        start = self._clock()
+        m = self.cycle(torque_nm)
+        rest = self.period_s - (self._clock() - start)
+        if rest > 0:
+            time.sleep(rest)
+        return m
+
+    # ---- the cycle path -----------------------------------------------------------------------
+    def cycle(self, torque_nm: Sequence[float] | np.ndarray) -> BenchMeasurement:
+        """One period in one call: ``write(torque_nm)`` then ``read()``.
+
+        ``torque_nm``: wheel-shaft Nm for drivetrains 1..3, shape (3,) or (1, 3); undriven wheels get 0.
+        The values returned answer the previous SYNC (one cycle of latency).
+        """
+        self.write(torque_nm)
+        return self.read()
+
+    def write(self, torque_nm: Sequence[float] | np.ndarray) -> None:
+        """Send this period's RPDO per drive, the SYNC and (when due) the master heartbeat."""
+        torque = np.asarray(torque_nm, dtype=float).reshape(-1)
+        if torque.shape != (3,):
+            raise ValueError(f"torque_nm: expected 3 wheel torques, found shape {torque.shape}")
+        now = self._clock()
+        for i, drive in enumerate(self.drives):
+            was_streaming = drive.streaming
+            drive.write_torque(float(torque[i]))
+            try:
+                self._sent[i] = drive.send_rpdo(now)
+            except Cia402Timeout as exc:
+                self._sent[i] = 0
+                self._pending_faults.append(str(exc))
+            if was_streaming and drive.machine.goal is Goal.ENABLED and not drive.ready_for_torque:
+                self._pending_faults.append("left torque streaming: " + drive.not_ready_reason())
+                drive.streaming = False
+            self._marks[i] = drive.tpdo1_count
+        self.network.send_message(COB_SYNC, b"")
+        self.master_heartbeat.poll(now)
+        self.cycle_index += 1
+
+    def wait_responses(self, timeout_s: float) -> bool:
+        """Lock-step: wait until every drive answered the last SYNC with TPDO1; False on timeout."""
+        deadline = self._clock() + timeout_s
+        while any(d.tpdo1_count == self._marks[i] for i, d in enumerate(self.drives)):
+            if self._clock() > deadline:
+                return False
+            time.sleep(0.0002)
+        return True
+
+    def read(self) -> BenchMeasurement:
+        """Latest TPDO and IMU values and every watchdog verdict; sends nothing. Call once per period."""
+        now = self._clock()
+        faults: list[str] = self._pending_faults
+        self._pending_faults = []
+        faults.extend(self.heartbeats.check(now))
+        events = tuple(self.emcy.drain())
+        faults.extend(str(e) for e in events if not e.is_reset)
+        torque = np.empty(3)
+        speed = np.empty(3)
+        angle = np.empty(3)
+        stale = np.zeros(3, dtype=bool)
+        words: list[int | None] = []
+        for i, drive in enumerate(self.drives):
+            stale[i] = drive.update_staleness()
+            if stale[i] and self.running:
+                faults.append(f"node {drive.node_id}: no TPDO1 for {drive.missed_cycles} cycles "
+                              f"(limit {drive.stale_cycles})")
+            s = drive.sample()
+            torque[i] = drive.scaling.permille_to_torque_nm(s.torque_permille)
+            speed[i] = drive.scaling.rpm_to_wheel_rad_s(s.velocity_rpm)
+            angle[i] = drive.scaling.increments_to_wheel_rad(s.position_inc)
+            words.append(s.statusword)
+        imu = self.imu.read(now)
+        if imu.stale and self.imu_required and self.running:
+            faults.append(f"IMU: no sample for {imu.age_s:.3f} s (limit {self.imu.stale_s:g} s)")
+        return BenchMeasurement(
+            t_s=now, cycle_index=self.cycle_index, torque_nm=torque, wheel_speed_rad_s=speed, wheel_angle_rad=angle,
+            command_permille=self._sent.copy(), statusword=(words[0], words[1], words[2]), drive_stale=stale,
+            crawler_rate_rad_s=imu.rate_rad_s, imu_age_s=imu.age_s, imu_stale=imu.stale, faults=tuple(faults),
+            emcy=events,
+        )
+
+    def drive_states(self) -> list[str]:
+        """CiA 402 state of each drive (drivetrains 1..3) as last decoded."""
+        return [d.machine.state.value for d in self.drives]
+
+    # ---- the one way down ---------------------------------------------------------------------
+    def safe_stop(self, timeout_s: float = 1.0) -> StopReport:
+        """Zero torque → quick stop (enabled drives) → disable voltage on every drive, confirmed by a
+        fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0 on answering
+        drives (the master's heartbeat stops now). Never raises on bus errors."""
+        report = StopReport()
+        self.running = False
+        self.started = False
+        self.heartbeats.disarm()
+        self.emcy.drain()
+        for drive in self.drives:
+            drive.command_permille = 0
+            drive.streaming = False
+        now = self._clock()
+        for drive in self.drives:
+            enabled = drive.machine.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
+            drive.machine.set_goal(Goal.QUICK_STOP if enabled else Goal.DISABLED, now)
+        self._cycle_until_reached(now + timeout_s / 2, report)
+        now = self._clock()
+        for drive in self.drives:
+            drive.machine.set_goal(Goal.DISABLED, now)
+        confirmed = self._cycle_until_reached(now + timeout_s / 2, report)
+        for drive in self.drives:
+            report.confirmed[drive.node_id] = drive.node_id in confirmed
+            report.final_state[drive.node_id] = drive.machine.state.value
+            if drive.node_id not in confirmed:
+                report.problems.append(f"node {drive.node_id}: disable not confirmed by statusword "
+                                       f"(last state '{drive.machine.state.value}')")
+            try:
+                drive.enter_pre_operational()
+                if not drive.stale and not drive.release_master_watch():
+                    report.problems.append(f"node {drive.node_id}: heartbeat consumer 0x1016:01 not cleared")
+            except (can.CanError, OSError, RuntimeError) as exc:
+                report.problems.append(f"node {drive.node_id}: NMT pre-operational not sent: {exc}")
+        return report
+
+    def _cycle_until_reached(self, deadline_s: float, report: StopReport) -> set[int]:
+        marks = {d.node_id: d.tpdo1_count for d in self.drives}
+        confirmed: set[int] = set()
+        while True:
+            start = self._clock()
+            for drive in self.drives:
+                try:
+                    drive.send_rpdo(start)
+                except Cia402Timeout:
+                    pass
+                except (can.CanError, OSError, RuntimeError) as exc:
+                    report.problems.append(f"node {drive.node_id}: RPDO not sent: {exc}")
+            try:
+                self.network.send_message(COB_SYNC, b"")
+                self.master_heartbeat.poll(start)
+            except (can.CanError, OSError, RuntimeError) as exc:
+                report.problems.append(f"SYNC not sent: {exc}")
+            confirmed = {d.node_id for d in self.drives if d.tpdo1_count > marks[d.node_id] and d.machine.reached}
+            if len(confirmed) == len(self.drives) or self._clock() > deadline_s:
+                return confirmed
+            rest = self.period_s - (self._clock() - start)
+            if rest > 0:
+                time.sleep(rest)
+
+    def close(self) -> None:
+        """Release subscriptions; disconnect the network when the bench opened it. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self.imu.close()
+        self.emcy.close()
+        self.heartbeats.close()
+        for drive in self.drives:
+            drive.close()
+        if self._owns_network:
+            self.network.disconnect()
+
+    def __enter__(self) -> Bench:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if self.started:
+                self.safe_stop()
+        finally:
+            self.close()

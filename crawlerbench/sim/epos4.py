@@ -1,0 +1,570 @@
+"""A simulated maxon EPOS4 on the bus: SDO server, NMT, heartbeat, PDO engine, CiA 402, EMCY.
+
+canopen's LocalNode provides the SDO server only (docs/can.md), so this module adds what a real drive
+does around it: boot-up and NMT states, the heartbeat producer (0x1017) and consumer (0x1016, whose
+timeout applies 0x6007), TPDOs sent on SYNC per transmission type from the *current* mapping, RPDOs
+decoded by the current mapping (synchronous ones applied at the next SYNC), torque saturation at
+±2000 ‰ and the output current limit, per-mille quantisation, and encoder values through the gears.
+
+Threading: SDO, NMT, RPDO and SYNC handlers run on the network's notifier thread, heartbeat timing on
+the plant's ticker; both take the plant lock handed in, so state changes are atomic.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import struct
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from canopen import LocalNode
+from canopen.objectdictionary import ODVariable
+from canopen.sdo import SdoAbortedError
+
+from ..config import Profile
+from ..devices import epos4_objects as eo
+from .cia402 import Cia402, State
+from .epos4_od import SUPPORTED_MODES_EPOS4, build_object_dictionary
+from .wire import SimNetwork
+
+NMT_INITIALISING = 0
+NMT_STOPPED = 4
+NMT_OPERATIONAL = 5
+NMT_PRE_OPERATIONAL = 127
+NMT_NAMES = {0: "INITIALISING", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}
+
+EMCY_HEARTBEAT_LOST = 0x8130  # life guard / heartbeat error
+EMCY_PDO_LENGTH = 0x8210  # PDO not processed due to length error
+EMCY_ERROR_RESET = 0x0000
+COB_NMT = 0x000
+PDO_INVALID = 0x80000000
+
+ABORT_VALUE_RANGE = 0x06090030
+ABORT_NOT_MAPPABLE = 0x06040041
+ABORT_PDO_LENGTH = 0x06040042
+ABORT_INCOMPATIBLE = 0x06040043
+ABORT_VALUE_TOO_HIGH = 0x06090031
+ABORT_NOT_AVAILABLE_NOW = 0x08000022  # data cannot be transferred because of the device state
+
+LIVE_OBJECTS = (
+    eo.STATUSWORD, eo.MODES_DISPLAY, eo.TORQUE_ACTUAL, eo.POSITION_ACTUAL, eo.VELOCITY_ACTUAL,
+    eo.ERROR_CODE, eo.ERROR_REGISTER, 0x30D3,
+)
+
+
+@dataclass(frozen=True)
+class DriveStatus:
+    """What a test or the status line needs to know about one simulated drive, at one instant."""
+
+    node_id: int
+    drivetrain: int
+    nmt_state: str
+    state: State
+    statusword: int
+    mode_display: int
+    target_torque_permille: int
+    applied_torque_permille: float
+    applied_torque_nm: float
+    error_code: int
+    silent: bool
+
+
+def _error_register_bits(code: int) -> int:
+    bits = 0x01  # generic error
+    top = code >> 12
+    if top == 0x2:
+        bits |= 0x02
+    elif top == 0x3:
+        bits |= 0x04
+    elif top == 0x4:
+        bits |= 0x08
+    elif top == 0x8 and (code >> 8) == 0x81:
+        bits |= 0x10
+    return bits
+
+
+class SimulatedEpos4:
+    """One EPOS4 at ``node_id`` driving wheel ``drivetrain`` (1..3). ``driven=False``: motor decoupled."""
+
+    def __init__(
+        self,
+        profile: Profile,
+        node_id: int,
+        drivetrain: int,
+        network: SimNetwork,
+        lock: threading.RLock,
+        driven: bool = True,
+        quick_stop_ramp_s: float = 0.02,
+    ):
+        self.profile = profile
+        self.node_id = node_id
+        self.drivetrain = drivetrain
+        self.driven = driven
+        self.network = network
+        self.lock = lock
+        self.gear = profile.drive.gear_internal.value * profile.drive.gear_shaft.value
+        self.od = build_object_dictionary(profile, node_id)
+        self.node = LocalNode(node_id, self.od)
+        self.cia = Cia402(quick_stop_ramp_s)
+        self.nmt_state = NMT_INITIALISING
+        self.mode_display = 0
+        self.on_period_change: list[Callable[[float], None]] = []  # called with the period (s) on 0x60C2 writes
+        self.on_state_change: Callable[[], None] | None = None  # after RPDOs and SYNC (the plant's epoch)
+        self._velocity_rpm = 0
+        self._position_inc = 0
+        self._error_code = 0
+        self._error_register = 0
+        self._history: list[int] = []
+        self._sync_rpdo: dict[int, bytes] = {}  # RPDO number -> data waiting for the next SYNC
+        self._sync_count = [0, 0, 0, 0]
+        self._last_tpdo: dict[int, bytes] = {}
+        self._last_tpdo_time = [0.0, 0.0, 0.0, 0.0]
+        self._hb_next = 0.0
+        self._consumers: dict[int, tuple[int, float]] = {}  # sub -> (producer id, timeout s)
+        self._hb_seen: dict[int, float | None] = {}  # producer id -> last heartbeat (monotonic) or None
+        self._attach()
+
+    # ---------------------------------------------------------------- wiring
+    def _attach(self) -> None:
+        """Join the network as a LocalNode, but keep NMT and heartbeat in our hands (canopen's are partial)."""
+        net = self.network
+        net.add_node(self.node)
+        net.unsubscribe(COB_NMT, self.node.nmt.on_command)
+        net.unsubscribe(self.node.sdo.rx_cobid, self.node.sdo.on_request)
+        self.node._write_callbacks.remove(self.node.nmt.on_write)
+        self.node.add_read_callback(self._on_read)
+        self.node.add_write_callback(self._on_write)
+        net.subscribe(self.node.sdo.rx_cobid, self._on_sdo_request)
+        net.subscribe(COB_NMT, self._on_nmt)
+        for n in range(4):
+            net.subscribe(eo.COB_RPDO[n] + self.node_id, self._on_rpdo_frame)
+
+    @property
+    def silent(self) -> bool:
+        return self.network.gate.node_silent(self.node_id)
+
+    def send(self, can_id: int, data: bytes) -> None:
+        self.network.send_from(can_id, data, self.node_id)
+
+    # ---------------------------------------------------------------- object dictionary
+    def _var(self, index: int, sub: int = 0) -> ODVariable:
+        obj = self.od[index]
+        return obj if isinstance(obj, ODVariable) else obj[sub]
+
+    def raw(self, index: int, sub: int = 0) -> int:
+        """The current value of a stored object (written value, else the default)."""
+        var = self._var(index, sub)
+        try:
+            return var.decode_raw(self.node.data_store[index][sub])
+        except KeyError:
+            return var.default  # type: ignore[return-value]
+
+    def _store(self, index: int, sub: int, value: int) -> None:
+        var = self._var(index, sub)
+        self.node.data_store.setdefault(index, {})[sub] = var.encode_raw(value)
+
+    def _on_read(self, index: int, subindex: int, od: ODVariable) -> int | None:
+        if index == eo.STATUSWORD:
+            return self.statusword
+        if index == eo.MODES_DISPLAY:
+            return self.mode_display
+        if index == eo.TORQUE_ACTUAL:
+            return self.torque_actual_permille
+        if index == eo.POSITION_ACTUAL:
+            return self._position_inc
+        if index in (eo.VELOCITY_ACTUAL, 0x30D3):
+            return self._velocity_rpm
+        if index == eo.ERROR_CODE:
+            return self._error_code
+        if index == eo.ERROR_REGISTER:
+            return self._error_register
+        if index == eo.ERROR_HISTORY:
+            if subindex == 0:
+                return len(self._history)
+            if subindex > len(self._history):
+                raise SdoAbortedError(0x08000024)  # no data available
+            return self._history[subindex - 1]
+        return None
+
+    def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
+        """Validate and apply a write (SDO or RPDO); raising SdoAbortedError rejects it."""
+        value = od.decode_raw(data)
+        if eo.RPDO_COMM <= index <= eo.RPDO_COMM + 3 or eo.TPDO_COMM <= index <= eo.TPDO_COMM + 3:
+            self._check_comm_write(index, subindex, value)
+            if index <= eo.RPDO_COMM + 3 and subindex == 1:
+                self.network.subscribe(value & 0x7FF, self._on_rpdo_frame)  # a master may move an RPDO's COB-ID
+        elif eo.RPDO_MAP <= index <= eo.RPDO_MAP + 3 or eo.TPDO_MAP <= index <= eo.TPDO_MAP + 3:
+            self._check_map_write(index, subindex, value)
+        elif index == eo.CONTROLWORD:
+            was_fault = self.cia.state == State.FAULT
+            self.cia.controlword(value)
+            if was_fault and self.cia.state != State.FAULT:
+                self._error_code = 0
+                self._error_register = 0
+                self.emcy(EMCY_ERROR_RESET)
+        elif index == eo.MODES_OF_OPERATION:
+            if value < 1 or not (SUPPORTED_MODES_EPOS4 >> (value - 1)) & 1:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            self.mode_display = value
+        elif index == eo.QUICK_STOP_OPTION:
+            if value not in (0, 1, 2, 5, 6):
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            self.cia.quick_stop_option = value
+        elif index == eo.ABORT_CONNECTION_OPTION:
+            if value not in (0, 1, 2, 3):
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+        elif index == eo.PRODUCER_HEARTBEAT:
+            self._hb_next = time.monotonic()
+        elif index == eo.CONSUMER_HEARTBEAT:
+            self._set_consumer(subindex, value)
+        elif index == eo.ERROR_HISTORY:
+            if value != 0:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            self._history.clear()
+        elif index == eo.INTERPOLATION_PERIOD:
+            if subindex == 1 and value == 0:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)
+            sub_values = {1: self.raw(index, 1), 2: self.raw(index, 2), subindex: value}
+            value_, exp = sub_values[1], sub_values[2]
+            period_s = value_ / 10 ** (-exp) if exp < 0 else value_ * 10**exp  # 20 / 1000 == 1 / 50 exactly
+            for cb in self.on_period_change:
+                cb(period_s)
+
+    def _check_comm_write(self, index: int, sub: int, value: int) -> None:
+        old = self.raw(index, 1)
+        if sub == 1:
+            if not (old & PDO_INVALID) and not (value & PDO_INVALID) and (value & 0x7FF) != (old & 0x7FF):
+                raise SdoAbortedError(ABORT_VALUE_RANGE)  # change the COB-ID only while the PDO is invalid
+            if value & 0x1FFFF800 and not value & 0x20000000:
+                raise SdoAbortedError(ABORT_VALUE_RANGE)  # 29-bit IDs are not supported
+        elif sub == 2 and 241 <= value <= 253:
+            raise SdoAbortedError(ABORT_VALUE_RANGE)
+
+    def _check_map_write(self, index: int, sub: int, value: int) -> None:
+        comm = index - eo.RPDO_MAP + eo.RPDO_COMM if index < eo.TPDO_COMM else index - eo.TPDO_MAP + eo.TPDO_COMM
+        if not self.raw(comm, 1) & PDO_INVALID:
+            raise SdoAbortedError(ABORT_INCOMPATIBLE)  # map only while the PDO is disabled
+        is_rpdo = index < eo.TPDO_COMM
+        if sub == 0:
+            if value > 8:
+                raise SdoAbortedError(ABORT_VALUE_TOO_HIGH)
+            bits = 0
+            for s in range(1, value + 1):
+                entry = self.raw(index, s)
+                self._check_entry(entry, is_rpdo)
+                bits += entry & 0xFF
+            if bits > 64:
+                raise SdoAbortedError(ABORT_PDO_LENGTH)
+            return
+        if self.raw(index, 0) != 0:
+            raise SdoAbortedError(ABORT_INCOMPATIBLE)  # set sub 0 = 0 before changing entries
+        if value:
+            self._check_entry(value, is_rpdo)
+
+    def _check_entry(self, entry: int, is_rpdo: bool) -> None:
+        index, sub, bits = entry >> 16, (entry >> 8) & 0xFF, entry & 0xFF
+        if 1 <= index <= 7 and is_rpdo:
+            return  # dummy mapping
+        try:
+            var = self._var(index, sub)
+        except KeyError:
+            raise SdoAbortedError(ABORT_NOT_MAPPABLE) from None
+        if not var.pdo_mappable or len(var) != bits:
+            raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+        if is_rpdo and var.access_type not in ("rw", "wo"):
+            raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+
+    def mapping(self, map_index: int) -> list[tuple[int, int, int]]:
+        """The current (index, sub, bits) entries of a PDO mapping record."""
+        return [
+            ((e >> 16), (e >> 8) & 0xFF, e & 0xFF)
+            for e in (self.raw(map_index, s) for s in range(1, self.raw(map_index, 0) + 1))
+        ]
+
+    # ---------------------------------------------------------------- values
+    @property
+    def statusword(self) -> int:
+        return self.cia.statusword(self.mode_display)
+
+    def permille_limit(self) -> float:
+        """Torque limit in ‰ of 0x6076: ±2000 and the output current limit times the torque constant."""
+        rated_unm = self.raw(eo.MOTOR_RATED_TORQUE)
+        current_limit_unm = self.raw(eo.MOTOR_DATA, 2) * self.raw(eo.MOTOR_DATA, 5) / 1000.0
+        return min(float(eo.TORQUE_LIMIT_PERMILLE), 1000.0 * current_limit_unm / rated_unm)
+
+    @property
+    def target_torque_permille(self) -> int:
+        return int(self.raw(eo.TARGET_TORQUE))
+
+    @property
+    def applied_torque_permille(self) -> float:
+        """The torque the motor produces in ‰: gated by CiA 402, CST only, saturated, quantised input."""
+        if self.mode_display != eo.MODE_CST or self.cia.torque_gate <= 0.0:
+            return 0.0
+        cmd = self.target_torque_permille + int(self.raw(0x60B2))
+        limit = self.permille_limit()
+        return max(-limit, min(limit, float(cmd))) * self.cia.torque_gate
+
+    @property
+    def applied_torque_nm(self) -> float:
+        """Torque at the wheel shaft, Nm (zero when the motor is decoupled in this setup)."""
+        if not self.driven:
+            return 0.0
+        return self.applied_torque_permille / 1000.0 * self.raw(eo.MOTOR_RATED_TORQUE) * 1e-6 * self.gear
+
+    @property
+    def torque_actual_permille(self) -> int:
+        return round(self.applied_torque_permille) if self.driven else 0
+
+    def set_wheel(self, omega_rad_s: float, angle_rad: float) -> None:
+        """Encoder values from the plant's wheel state: rpm (0x60A9) and increments (0x3000:05) at the motor."""
+        motor_rad_s = omega_rad_s * self.gear
+        self._velocity_rpm = round(motor_rad_s * 60.0 / (2.0 * math.pi))
+        inc = math.floor(angle_rad * self.gear / (2.0 * math.pi) * self.raw(eo.AXIS_CONFIG, 5))
+        self._position_inc = ((inc + 2**31) % 2**32) - 2**31
+
+    # ---------------------------------------------------------------- NMT, boot, reset
+    def boot(self) -> None:
+        """Power-on: defaults, boot-up message, PRE-OPERATIONAL, CiA 402 in SWITCH ON DISABLED."""
+        with self.lock:
+            self._reset(application=True)
+
+    def _reset(self, application: bool) -> None:
+        store = self.node.data_store
+        for index in list(store):
+            if application or index < 0x2000:
+                del store[index]
+        for producer in list(self._hb_seen):
+            self.network.unsubscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
+        self._consumers.clear()
+        self._hb_seen.clear()
+        self._sync_rpdo.clear()
+        self._last_tpdo.clear()
+        self._sync_count = [0, 0, 0, 0]
+        if application:
+            self.cia = Cia402(self.cia.quick_stop_ramp_s)
+            self.cia.power_on()
+            self.mode_display = 0
+            self._error_code = 0
+            self._error_register = 0
+            self._history.clear()
+        self.nmt_state = NMT_INITIALISING
+        self.send(eo.COB_HEARTBEAT + self.node_id, b"\x00")  # boot-up
+        self.nmt_state = NMT_PRE_OPERATIONAL
+        self._hb_next = time.monotonic()
+
+    def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
+        if len(data) < 2 or self.silent:
+            return
+        cmd, target = data[0], data[1]
+        if target not in (0, self.node_id):
+            return
+        with self.lock:
+            if cmd == 0x01:
+                self.nmt_state = NMT_OPERATIONAL
+            elif cmd == 0x02:
+                self.nmt_state = NMT_STOPPED
+            elif cmd == 0x80:
+                self.nmt_state = NMT_PRE_OPERATIONAL
+            elif cmd == 0x81:
+                self._reset(application=True)
+            elif cmd == 0x82:
+                self._reset(application=False)
+
+    def _on_sdo_request(self, can_id: int, data: bytes, timestamp: float) -> None:
+        if self.silent or self.nmt_state == NMT_STOPPED:
+            return
+        with self.lock:
+            self.node.sdo.on_request(can_id, data, timestamp)
+        self._after_state_change()
+
+    # ---------------------------------------------------------------- heartbeat
+    def _set_consumer(self, sub: int, value: int) -> None:
+        producer, timeout_ms = (value >> 16) & 0xFF, value & 0xFFFF
+        old = self._consumers.pop(sub, None)
+        if old is not None and all(p != old[0] for p, _ in self._consumers.values()):
+            self.network.unsubscribe(eo.COB_HEARTBEAT + old[0], self._on_heartbeat)
+            self._hb_seen.pop(old[0], None)
+        if producer and timeout_ms:
+            self._consumers[sub] = (producer, timeout_ms / 1000.0)
+            self._hb_seen.setdefault(producer, None)  # monitoring starts with the first heartbeat
+            self.network.subscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
+
+    def _on_heartbeat(self, can_id: int, data: bytes, timestamp: float) -> None:
+        if self.silent:
+            return
+        with self.lock:
+            self._hb_seen[can_id - eo.COB_HEARTBEAT] = time.monotonic()
+
+    def tick(self, now: float) -> None:
+        """Wall-clock duties: heartbeat producer, heartbeat consumer timeout, event-driven TPDOs."""
+        with self.lock:
+            if self.nmt_state == NMT_INITIALISING:
+                return
+            period_s = self.raw(eo.PRODUCER_HEARTBEAT) / 1000.0
+            if period_s > 0 and now >= self._hb_next:
+                self.send(eo.COB_HEARTBEAT + self.node_id, bytes([self.nmt_state]))
+                self._hb_next = max(self._hb_next + period_s, now - period_s)
+            for producer, timeout_s in list(self._consumers.values()):
+                seen = self._hb_seen.get(producer)
+                if seen is not None and now - seen > timeout_s:
+                    self._hb_seen[producer] = None  # re-armed by the next heartbeat
+                    self.communication_lost()
+            if self.nmt_state == NMT_OPERATIONAL:
+                for n in range(4):
+                    if self._tpdo_trans_type(n) >= 254:
+                        self._send_tpdo(n, only_if_changed=True, now=now)
+
+    def communication_lost(self) -> None:
+        """Heartbeat consumer timeout: EMCY 0x8130, then the action of 0x6007 (3 = quick stop)."""
+        with self.lock:
+            self._raise_error(EMCY_HEARTBEAT_LOST, emit=True)
+            action = self.raw(eo.ABORT_CONNECTION_OPTION)
+            if action == 1:
+                self.cia.fault()
+            elif action == 2:
+                self.cia.disable_voltage()
+            elif action == 3:
+                self.cia.start_quick_stop()
+
+    # ---------------------------------------------------------------- errors
+    def _raise_error(self, code: int, emit: bool, manufacturer: bytes = b"") -> None:
+        self._error_code = code
+        self._error_register |= _error_register_bits(code)
+        self._history.insert(0, code)
+        del self._history[8:]
+        if emit:
+            self.emcy(code, manufacturer)
+
+    def emcy(self, code: int, manufacturer: bytes = b"") -> None:
+        """Send an EMCY frame (8 bytes: code, 0x1001, 5 manufacturer bytes); not in STOPPED."""
+        if self.nmt_state in (NMT_PRE_OPERATIONAL, NMT_OPERATIONAL):
+            payload = struct.pack("<HB", code, self._error_register) + manufacturer[:5].ljust(5, b"\x00")
+            self.send(eo.COB_EMCY + self.node_id, payload)
+
+    def inject_emcy(self, code: int) -> None:
+        """An EMCY as a device would emit for a warning: recorded in 0x1003, no state change."""
+        with self.lock:
+            self._history.insert(0, code)
+            del self._history[8:]
+            self.emcy(code)
+
+    def inject_fault(self, code: int) -> None:
+        """A drive fault: torque off at once, FAULT, EMCY with ``code``; cleared by a fault reset."""
+        with self.lock:
+            self.cia.fault()
+            self._raise_error(code, emit=True)
+
+    # ---------------------------------------------------------------- PDOs
+    def _rpdo_number(self, can_id: int) -> int | None:
+        for n in range(4):
+            cob = self.raw(eo.RPDO_COMM + n, 1)
+            if not cob & PDO_INVALID and (cob & 0x7FF) == can_id:
+                return n
+        return None
+
+    def _on_rpdo_frame(self, can_id: int, data: bytes, timestamp: float) -> None:
+        if self.silent:
+            return
+        with self.lock:
+            if self.nmt_state != NMT_OPERATIONAL:
+                return
+            n = self._rpdo_number(can_id)
+            if n is None:
+                return
+            if self.raw(eo.RPDO_COMM + n, 2) <= 240:
+                self._sync_rpdo[n] = bytes(data)
+            else:
+                self._apply_rpdo(n, bytes(data))
+        self._after_state_change()
+
+    def _apply_rpdo(self, n: int, data: bytes) -> None:
+        entries = self.mapping(eo.RPDO_MAP + n)
+        if sum(bits for _, _, bits in entries) > 8 * len(data):
+            self.emcy(EMCY_PDO_LENGTH)
+            return
+        offset = 0
+        # target values first, controlword last, as a drive latches the whole frame then acts on it
+        writes: list[tuple[int, int, bytes]] = []
+        for index, sub, bits in entries:
+            size = bits // 8
+            chunk = data[offset : offset + size]
+            offset += size
+            if not 1 <= index <= 7:
+                writes.append((index, sub, chunk))
+        writes.sort(key=lambda w: w[0] == eo.CONTROLWORD)
+        for index, sub, chunk in writes:
+            with contextlib.suppress(SdoAbortedError):  # an invalid value in a PDO: the last valid one stays
+                self.node.set_data(index, sub, chunk)
+
+    def _tpdo_trans_type(self, n: int) -> int:
+        return int(self.raw(eo.TPDO_COMM + n, 2))
+
+    def _tpdo_data(self, n: int) -> bytes:
+        out = bytearray()
+        for index, sub, bits in self.mapping(eo.TPDO_MAP + n):
+            out += self.node.get_data(index, sub)[: bits // 8]
+        return bytes(out)
+
+    def _send_tpdo(self, n: int, only_if_changed: bool, now: float | None = None) -> None:
+        cob = self.raw(eo.TPDO_COMM + n, 1)
+        if cob & PDO_INVALID:
+            return
+        data = self._tpdo_data(n)
+        if only_if_changed and self._last_tpdo.get(n) == data:
+            return
+        if now is not None:
+            inhibit_s = self.raw(eo.TPDO_COMM + n, 3) * 100e-6
+            if now - self._last_tpdo_time[n] < inhibit_s:
+                return
+            self._last_tpdo_time[n] = now
+        self._last_tpdo[n] = data
+        self.send(cob & 0x7FF, data)
+
+    def on_sync(self) -> None:
+        """SYNC: latch synchronous RPDOs, then send TPDOs due by transmission type (0, 1..240)."""
+        if self.silent:
+            return
+        with self.lock:
+            if self.nmt_state != NMT_OPERATIONAL:
+                return
+            for n in sorted(self._sync_rpdo):
+                self._apply_rpdo(n, self._sync_rpdo.pop(n))
+            for n in range(4):
+                tt = self._tpdo_trans_type(n)
+                if tt == 0:
+                    self._send_tpdo(n, only_if_changed=True)
+                elif tt <= 240:
+                    self._sync_count[n] += 1
+                    if self._sync_count[n] >= tt:
+                        self._sync_count[n] = 0
+                        self._send_tpdo(n, only_if_changed=False)
+        self._after_state_change()
+
+    def _after_state_change(self) -> None:
+        if self.on_state_change is not None:
+            self.on_state_change()
+
+    def advance(self, dt_s: float) -> None:
+        """Plant time passes: progress the quick-stop ramp."""
+        with self.lock:
+            self.cia.advance(dt_s)
+
+    def status(self) -> DriveStatus:
+        with self.lock:
+            return DriveStatus(
+                node_id=self.node_id,
+                drivetrain=self.drivetrain,
+                nmt_state=NMT_NAMES.get(self.nmt_state, str(self.nmt_state)),
+                state=self.cia.state,
+                statusword=self.statusword,
+                mode_display=self.mode_display,
+                target_torque_permille=self.target_torque_permille,
+                applied_torque_permille=self.applied_torque_permille,
+                applied_torque_nm=self.applied_torque_nm,
+                error_code=self._error_code,
+                silent=self.silent,
+            )

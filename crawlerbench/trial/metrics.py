@@ -1,0 +1,145 @@
+"""Trial metrics (paper Section 8, model.md §8) from per-cycle signal arrays: pure numpy.
+
+Inputs are time-first arrays (n, ...) for crawler signals and (n, ..., 3) per wheel, so a single
+recorded signals.csv (n,) / (n, 3) and a batched simulation (n, B) / (n, B, 3) go through the same
+code. Sample k holds for Δt_k = t_{k+1} − t_k (the last sample for the median period), as a
+sampled loop does.
+
+Formulas (sums over samples k, wheels i in the setup's driven set D, |D| wheels, duration T = ΣΔt_k):
+    distance_rad   = θ_end − θ_0                       (θ_end: the angle after the last cycle if given)
+    mean_abs_slip  = (1 / (n·|D|)) Σ_k Σ_{i∈D} |λ_i,k|    (per wheel: (1/n) Σ_k |λ_i,k|)
+    iae            = (1 / T) Σ_k |ω_ref,k − θ̇_k|·Δt_k      (rad/s; Eq. 42 normalised by the duration)
+    meaci          = (1 / n) Σ_k Σ_{i∈D} |τ_i,k|           (Nm; Eq. 41)
+    energy_j       = Σ_k Σ_{i∈D} |τ_i,k·ω_i,k|·Δt_k        (mechanical energy at the wheel shafts)
+    energy_per_rad = energy_j / |distance_rad|          (J/rad; NaN when the crawler did not move)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MIN_DISTANCE_RAD = 1e-6
+
+
+@dataclass
+class Metrics:
+    """Scalars (or arrays of the batch shape); *_per_wheel carry a trailing axis of 3 (NaN if undriven)."""
+
+    distance_rad: np.ndarray | float
+    mean_abs_slip: np.ndarray | float
+    iae: np.ndarray | float
+    meaci: np.ndarray | float
+    energy_j: np.ndarray | float
+    energy_per_rad: np.ndarray | float
+    duration_s: float
+    mean_abs_slip_per_wheel: np.ndarray
+    mean_abs_torque_per_wheel_nm: np.ndarray
+
+    def as_dict(self, row: int | None = None) -> dict[str, object]:
+        """JSON-ready values (NaN → None) of a single run, or of row ``row`` of batched metrics."""
+        def val(x: object) -> object:
+            a = np.asarray(x, dtype=float)
+            if row is not None:
+                a = a[row]
+            if a.ndim == 0:
+                f = float(a)
+                return f if np.isfinite(f) else None
+            return [float(v) if np.isfinite(v) else None for v in a.reshape(-1)]
+
+        return {
+            "distance_rad": val(self.distance_rad),
+            "mean_abs_slip": val(self.mean_abs_slip),
+            "iae": val(self.iae),
+            "meaci": val(self.meaci),
+            "energy_j": val(self.energy_j),
+            "energy_per_rad": val(self.energy_per_rad),
+            "duration_s": float(self.duration_s),
+            "per_wheel": {
+                "mean_abs_slip": val(self.mean_abs_slip_per_wheel),
+                "mean_abs_torque_nm": val(self.mean_abs_torque_per_wheel_nm),
+            },
+        }
+
+
+def sample_durations_s(t_s: np.ndarray) -> np.ndarray:
+    """Δt_k per sample (n,): the gap to the next sample, the last one the median gap."""
+    t = np.asarray(t_s, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise ValueError("t_s must be a non-empty 1-D array of sample times")
+    if t.size == 1:
+        raise ValueError("at least two samples are needed to know the sample period")
+    gaps = np.diff(t)
+    if np.any(gaps <= 0):
+        raise ValueError("t_s must be strictly increasing")
+    return np.append(gaps, np.median(gaps))
+
+
+def compute_metrics(
+    t_s: np.ndarray,
+    reference_rad_s: np.ndarray | float,
+    crawler_angle_rad: np.ndarray,
+    crawler_rate_rad_s: np.ndarray,
+    slip: np.ndarray,
+    torque_nm: np.ndarray,
+    wheel_speed_rad_s: np.ndarray,
+    driven: np.ndarray | list[bool],
+    theta_end_rad: np.ndarray | float | None = None,
+) -> Metrics:
+    """The Section 8 metrics; see the module docstring for every formula."""
+    dt = sample_durations_s(t_s)
+    n = dt.size
+    ang = np.asarray(crawler_angle_rad, dtype=float)
+    rate = np.asarray(crawler_rate_rad_s, dtype=float)
+    lam = np.asarray(slip, dtype=float)
+    tq = np.asarray(torque_nm, dtype=float)
+    om = np.asarray(wheel_speed_rad_s, dtype=float)
+    mask = np.asarray(driven, dtype=bool).reshape(3)
+    if not mask.any():
+        raise ValueError("at least one driven wheel is needed")
+    for name, a, extra in (("crawler_angle_rad", ang, 0), ("crawler_rate_rad_s", rate, 0), ("slip", lam, 1),
+                           ("torque_nm", tq, 1), ("wheel_speed_rad_s", om, 1)):
+        if a.shape[0] != n or (extra and a.shape[-1] != 3):
+            raise ValueError(f"{name}: expected {n} samples{' x 3 wheels' if extra else ''}, found shape {a.shape}")
+    ref = np.asarray(reference_rad_s, dtype=float)
+    ref = np.broadcast_to(ref.reshape(ref.shape + (1,) * (rate.ndim - ref.ndim)) if ref.ndim else ref, rate.shape)
+    w_dt = dt.reshape((n,) + (1,) * (rate.ndim - 1))
+    duration = float(dt.sum())
+    end = ang[-1] if theta_end_rad is None else np.asarray(theta_end_rad, dtype=float)
+    distance = end - ang[0]
+    abs_slip = np.abs(lam[..., mask])
+    mean_abs_slip = abs_slip.mean(axis=(0, -1))
+    iae = (np.abs(ref - rate) * w_dt).sum(axis=0) / duration
+    abs_tq = np.abs(tq[..., mask])
+    meaci = abs_tq.sum(axis=-1).mean(axis=0)
+    power = np.abs(tq[..., mask] * om[..., mask]).sum(axis=-1)
+    energy = (power * w_dt).sum(axis=0)
+    moved = np.abs(distance) > MIN_DISTANCE_RAD
+    energy_per_rad = np.where(moved, energy / np.where(moved, np.abs(distance), 1.0), np.nan)
+    per_slip = np.where(mask, np.abs(lam).mean(axis=0), np.nan)
+    per_tq = np.where(mask, np.abs(tq).mean(axis=0), np.nan)
+
+    def scalar(x: np.ndarray) -> np.ndarray | float:
+        return float(x) if np.ndim(x) == 0 else x
+
+    return Metrics(
+        distance_rad=scalar(distance),
+        mean_abs_slip=scalar(mean_abs_slip),
+        iae=scalar(iae),
+        meaci=scalar(meaci),
+        energy_j=scalar(energy),
+        energy_per_rad=scalar(energy_per_rad),
+        duration_s=duration,
+        mean_abs_slip_per_wheel=per_slip,
+        mean_abs_torque_per_wheel_nm=per_tq,
+    )
+
+
+def metrics_of(result: object) -> Metrics:
+    """Metrics of a trial.simulate.SimResult (true rate and slip, commanded torque)."""
+    r = result
+    return compute_metrics(
+        r.t_s, r.reference_rad_s, r.crawler_angle_rad, r.crawler_rate_rad_s, r.slip,  # type: ignore[attr-defined]
+        r.torque_cmd_nm, r.wheel_speed_rad_s, r.driven, theta_end_rad=r.theta_end_rad,  # type: ignore[attr-defined]
+    )

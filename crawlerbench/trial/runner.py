@@ -1,0 +1,370 @@
+"""One trial end to end: choose the plant, bring the drives up, run the loop, stop safely, write
+the record, signals, trace and plots.
+
+Order matters for safety: every input (profile, scenario, setup, controller, rate) is validated
+before the bus is opened, the operator confirms before drives are enabled on hardware, and from
+the first NMT start on, every exit path runs the bench's safe stop.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from ..bus import BusSettings
+from ..bus.open import BusOpenError, open_bus
+from ..config import load_profile, load_scenario
+from ..config.profile import Profile
+from ..config.scenario import Scenario
+from ..control.factory import CONTROLLER_NAMES, make_controller
+from ..devices import epos4_objects as od
+from ..devices.bench import Bench, BringUpError, cycle_ms_for
+from ..devices.epos4 import DriveError
+from ..devices.probe import probe
+from ..runtime.live import LiveState, LiveView
+from ..runtime.loop import COMPLETED, INTERRUPTED, TERMINATED, LoopSettings, StopRequest, run_loop
+from ..runtime.realtime import SchedulerInfo, apply_realtime, restore_normal
+from ..runtime.timing import OverrunPolicy
+from .metrics import compute_metrics
+from .plots import plot_trial
+from .record import default_run_dir, software_info, write_json_atomic
+from .signals import SignalRecorder, read_signals
+
+PlantChoice = Literal["auto", "hw", "sim"]
+SIM_MARKER_TEXT = "crawlerbench-sim"
+
+
+class TrialError(Exception):
+    """A trial that cannot start for a reason the operator can act on (exit code attached)."""
+
+    def __init__(self, message: str, exit_code: int = 2):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@dataclass
+class RunOptions:
+    setup: str = "3wd"
+    ctrl: str = "pid"
+    scenario: str = "nom"
+    profile: str | None = None
+    plant: PlantChoice = "auto"
+    bus: BusSettings | None = None  # resolved -i/-c/-b (command line > env > config file > profile)
+    rate_hz: float | None = None
+    duration_s: float | None = None
+    fast: bool = False
+    seed: int = 0
+    out: Path | None = None
+    runs_root: Path = Path("runs")
+    no_input: bool = False
+    yes: bool = False
+    torque_nm: float | None = None
+    operator: str | None = None
+    station: str | None = None
+    realtime: bool = True
+    live: bool = False
+    trace_suffix: str = ".log"
+    overrun_max_consecutive: int = 5
+    plots: bool = True
+    faults: list = field(default_factory=list)
+    confirm: Callable[[str], bool] | None = None  # asks the operator; None = never ask
+    say: Callable[[str], None] = print
+
+
+@dataclass
+class TrialResult:
+    record: dict
+    out_dir: Path
+    exit_code: int
+
+
+def _vcan_available(channel: str) -> bool:
+    return Path(f"/sys/class/net/{channel}").exists() and "vcan" in Path(f"/sys/class/net/{channel}/type").read_text(
+        errors="ignore"
+    ) or channel.startswith("vcan") and Path(f"/sys/class/net/{channel}").exists()
+
+
+def sim_bus_settings(requested: BusSettings) -> BusSettings:
+    """Where the simulated plant lives: on vcan when SocketCAN is there (the kernel's CAN path is
+    exercised), else on python-can's in-process virtual bus with a channel of its own."""
+    if requested.interface == "socketcan" and requested.channel.startswith("vcan") and _vcan_available(
+        requested.channel
+    ):
+        return requested
+    if requested.interface == "socketcan" and Path("/sys/class/net/vcan0").exists():
+        return BusSettings(interface="socketcan", channel="vcan0", bitrate=requested.bitrate,
+                           origin={"interface": "simulated plant", "channel": "vcan0 exists"})
+    if requested.interface == "virtual":
+        return requested
+    channel = f"crawlerbench-sim-{os.getpid()}-{time.monotonic_ns()}"
+    return BusSettings(interface="virtual", channel=channel, bitrate=requested.bitrate,
+                       origin={"interface": "simulated plant (no SocketCAN)", "channel": "generated"})
+
+
+def _nodes_answering(settings: BusSettings, profile: Profile) -> tuple[list[int], list[int]]:
+    """(answering, expected) drive + IMU node IDs on the bus, from a short probe."""
+    import canopen
+
+    expected = [d.node_id.value for d in profile.drivetrains] + [profile.can.imu_node_id.value]
+    bus = open_bus(settings)
+    network = canopen.Network(bus)
+    network.notifier = None
+    try:
+        import can
+
+        network.notifier = can.Notifier(bus, network.listeners, 1)
+        result = probe(network, profile, timeout_s=0.3)
+    finally:
+        if network.notifier is not None:
+            network.notifier.stop()
+        bus.shutdown()
+    answering = sorted({n.node_id for n in result.nodes} & set(expected))
+    return answering, expected
+
+
+def _is_simulated_drive(bench: Bench) -> bool:
+    """A simulated drive says so in 0x5FFF; a real EPOS4 has no such object (SDO abort)."""
+    for drive in bench.drives:
+        try:
+            raw = drive.node.sdo.upload(od.SIM_MARKER, 0)
+        except Exception:  # noqa: BLE001 - an abort or timeout means "not our simulator"
+            continue
+        if raw.rstrip(b"\x00").decode(errors="ignore") == SIM_MARKER_TEXT:
+            return True
+    return False
+
+
+def run_trial(opts: RunOptions) -> TrialResult:  # noqa: C901 - the sequence is the point
+    """Run one trial; raises TrialError (or ConfigError / BusOpenError) before anything moved."""
+    # 1. validate every input before touching the bus
+    prof_l = load_profile(opts.profile)
+    scen_l = load_scenario(opts.scenario)
+    profile: Profile = prof_l.doc
+    scenario: Scenario = scen_l.doc
+    if opts.setup not in profile.setups:
+        raise TrialError(f"--setup: expected one of {', '.join(profile.setups)}, found {opts.setup!r}")
+    if opts.ctrl not in CONTROLLER_NAMES:
+        raise TrialError(f"--ctrl: expected one of {', '.join(CONTROLLER_NAMES)}, found {opts.ctrl!r}")
+    rate_hz = float(opts.rate_hz if opts.rate_hz is not None else profile.controllers.rate_hz.value)
+    try:
+        cycle_ms_for(rate_hz)
+    except ValueError as exc:
+        raise TrialError(f"--rate: {exc}") from None
+    duration_s = float(opts.duration_s if opts.duration_s is not None else scenario.duration_s)
+    if not duration_s > 0:
+        raise TrialError(f"--duration: expected a positive number of seconds, found {duration_s:g}")
+    if opts.fast and opts.plant == "hw":
+        raise TrialError("--fast: lock-step exists only for the simulated plant; drop --fast or use --plant sim")
+    controller = make_controller(opts.ctrl, profile, opts.setup, scenario, torque_nm=opts.torque_nm)
+    requested = opts.bus or BusSettings(interface=profile.can.interface, channel=profile.can.channel,
+                                        bitrate=profile.can.bitrate.value)
+
+    # 2. which plant answers
+    plant_kind = "hardware"
+    banner = ""
+    if opts.plant == "sim":
+        plant_kind = "sim"
+        banner = "simulated plant (--plant sim)"
+    else:
+        try:
+            answering, expected = _nodes_answering(requested, profile)
+        except BusOpenError as exc:
+            if opts.plant == "hw":
+                raise
+            answering, expected = [], []
+            banner = f"no CAN hardware reachable ({exc}); using the SIMULATED plant"
+            plant_kind = "sim"
+        else:
+            missing = sorted(set(expected) - set(answering))
+            if opts.plant == "hw" and missing:
+                raise TrialError(
+                    f"--plant hw: node(s) {', '.join(map(str, missing))} do not answer on {requested.describe()}; "
+                    "check power, wiring and node IDs (`crawlerbench probe`)", exit_code=3)
+            if opts.plant == "auto" and answering and missing:
+                raise TrialError(
+                    f"only node(s) {', '.join(map(str, answering))} answer on {requested.describe()}; "
+                    f"{', '.join(map(str, missing))} are missing. Mixed hardware is never simulated around: "
+                    "fix the bus or choose --plant sim on a bus without the robot", exit_code=3)
+            if not answering:
+                plant_kind = "sim"
+                banner = f"no drives answer on {requested.describe()}; using the SIMULATED plant"
+    if plant_kind == "hardware" and opts.fast:
+        raise TrialError("--fast: lock-step exists only for the simulated plant, and hardware answered")
+    master_bus = requested
+    sim_plant = None
+    if plant_kind == "sim":
+        master_bus = sim_bus_settings(requested)
+        from ..sim.plant import SimulatedPlant
+
+        sim_plant = SimulatedPlant(profile, opts.setup, scenario, open_bus(master_bus), fast=opts.fast,
+                                   seed=opts.seed, faults=list(opts.faults))
+        banner = f"{banner}; plant on {master_bus.describe()}" + (" (lock-step)" if opts.fast else "")
+    if banner:
+        opts.say(f"[plant] {banner}")
+
+    # 3. where the results go (created only now that the inputs are valid)
+    out_dir = Path(opts.out) if opts.out else default_run_dir(opts.runs_root, opts.setup, opts.ctrl, scenario.name)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trace_file = out_dir / f"trace{opts.trace_suffix}"
+    started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    driven = tuple(d in profile.setup(opts.setup).driven for d in (1, 2, 3))
+    record: dict = {
+        "setup": opts.setup, "controller": opts.ctrl, "scenario": scenario.name,
+        "surface_case": scenario.surface_case,
+        "plant": plant_kind, "bus": {"interface": master_bus.interface, "channel": master_bus.channel,
+                                     "bitrate": master_bus.bitrate},
+        "rate_hz": rate_hz, "duration_s": duration_s, "fast": opts.fast, "seed": opts.seed,
+        "started_at": started_at, "operator": opts.operator, "station": opts.station,
+        "software": software_info(),
+        "profile": {"name": profile.name, "path": prof_l.path, "sha256": prof_l.sha256},
+        "scenario_file": {"name": scenario.name, "path": scen_l.path, "sha256": scen_l.sha256},
+        "files": {"signals": "signals.csv", "trace": trace_file.name},
+    }
+    stop = StopRequest()
+    sched = SchedulerInfo()
+    outcome = None
+    bench: Bench | None = None
+    recorder: SignalRecorder | None = None
+    exit_code = 0
+    previous_handlers: dict[int, object] = {}
+    try:
+        if sim_plant is not None:
+            sim_plant.start()
+        bench = Bench.open(master_bus, profile, opts.setup, trace_path=trace_file, rate_hz=rate_hz)
+        if plant_kind == "hardware" and _is_simulated_drive(bench):
+            plant_kind = record["plant"] = "sim"
+            opts.say("[plant] the drives on this bus report themselves as SIMULATED; recorded as plant: sim")
+        if plant_kind == "hardware" and not opts.yes:
+            if opts.no_input or opts.confirm is None:
+                raise TrialError("on hardware the drives are enabled only after confirmation: "
+                                 "pass --yes to confirm non-interactively", exit_code=2)
+            nodes = ", ".join(str(profile.node_id(d)) for d in profile.setup(opts.setup).driven)
+            if not opts.confirm(f"Enable drives {nodes} ({opts.setup}, {opts.ctrl}) and move the crawler?"):
+                raise TrialError("not confirmed by the operator; nothing was enabled", exit_code=1)
+        bench.bring_up()
+        recorder = SignalRecorder(out_dir / "signals.csv", capacity=max(4096, int(rate_hz * 8)))
+        cfg = LoopSettings(
+            rate_hz=rate_hz, duration_s=duration_s, reference_rad_s=scenario.reference_rad_s,
+            start_angle_rad=scenario.start_angle_rad, driven=driven,  # type: ignore[arg-type]
+            wheel_radius_m=profile.crawler.wheel_radius_m.value,
+            contact_radius_m=profile.crawler.member_diameter_m.value / 2,
+            lockstep=opts.fast, overrun=OverrunPolicy(max_consecutive=opts.overrun_max_consecutive),
+        )
+        live_state = LiveState(title=f"{opts.setup} · {opts.ctrl} · {scenario.name} · {plant_kind}",
+                               total_s=duration_s, reference_rad_s=scenario.reference_rad_s, driven=driven,
+                               status="running")
+        previous_handlers = _install_signal_handlers(stop)
+        if opts.realtime:
+            sched = apply_realtime()
+            for w in sched.warnings:
+                opts.say(f"[loop] warning: {w}")
+        with LiveView(live_state, enabled=opts.live):
+            outcome = run_loop(bench, controller, cfg, recorder, stop, live=live_state)
+    except (BringUpError, DriveError) as exc:
+        record["stop_reason"] = "bring_up_failed"
+        record["stop_detail"] = str(exc)
+        exit_code = 1
+    finally:
+        if opts.realtime:
+            restore_normal()
+        _restore_signal_handlers(previous_handlers)
+        if bench is not None:
+            if bench.started:  # bring-up failed half way: the drives were started, stop them
+                report = bench.safe_stop()
+                record["safe_stop"] = {"confirmed": report.confirmed, "final_state": report.final_state,
+                                       "problems": report.problems}
+            bench.close()
+        if sim_plant is not None:
+            record["sim_final"] = _sim_final_state(sim_plant)
+            sim_plant.stop()
+        if recorder is not None:
+            record["signals_lost"] = recorder.close()
+
+    record["finished_at"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    record["loop"] = {**(outcome.timing if outcome else {}), "scheduler": sched.as_dict(),
+                      "overrun_policy": OverrunPolicy(max_consecutive=opts.overrun_max_consecutive).describe()}
+    if outcome is not None:
+        report = outcome.stop_report
+        record["cycles"] = outcome.cycles
+        record["stop_reason"] = outcome.stop_reason
+        record["stop_detail"] = outcome.stop_detail
+        record["stop_path"] = outcome.stop_path
+        record["safe_stop"] = {"confirmed": report.confirmed, "final_state": report.final_state,  # type: ignore
+                               "problems": report.problems}  # type: ignore[attr-defined]
+        if outcome.traceback_text and outcome.stop_reason != INTERRUPTED:
+            (out_dir / "error.log").write_text(outcome.traceback_text)
+            record["files"]["error"] = "error.log"
+    else:
+        record.setdefault("cycles", 0)
+    signals_path = out_dir / "signals.csv"
+    record["metrics"] = None
+    if signals_path.exists():
+        sig = read_signals(signals_path)
+        if sig and sig.get("t_s") is not None and np.size(sig["t_s"]) >= 2:
+            record["metrics"] = metrics_from_signals(sig, driven)
+            if opts.plots:
+                title = f"{opts.setup} · {opts.ctrl} · {scenario.name} ({plant_kind})"
+                record["files"]["plots"] = [p.name for p in plot_trial(sig, out_dir, title,
+                                                                      profile.setup(opts.setup).driven)]
+    reason = record.get("stop_reason", COMPLETED)
+    record["verdict"] = "pass" if reason == COMPLETED else "aborted"
+    write_json_atomic(out_dir / "record.json", record)
+    if exit_code == 0:
+        exit_code = 0 if reason == COMPLETED else (130 if reason in (INTERRUPTED, TERMINATED) else 1)
+    return TrialResult(record=record, out_dir=out_dir, exit_code=exit_code)
+
+
+def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...]) -> dict:
+    """The record's metrics, computed from signals.csv alone (so anyone can recompute them)."""
+    stack = lambda f: np.stack([sig[f"wheel{w}_{f}"] for w in (1, 2, 3)], axis=-1)  # noqa: E731
+    m = compute_metrics(
+        t_s=sig["t_s"], reference_rad_s=sig["reference_rad_s"], crawler_angle_rad=sig["crawler_angle_rad"],
+        crawler_rate_rad_s=sig["crawler_rate_rad_s"], slip=stack("slip"), torque_nm=stack("torque_cmd_nm"),
+        wheel_speed_rad_s=stack("speed_rad_s"), driven=list(driven),
+    )
+    return m.as_dict() if hasattr(m, "as_dict") else dict(m.__dict__)
+
+
+def _sim_final_state(plant: object) -> dict:
+    try:
+        status = plant.status()  # type: ignore[attr-defined]
+        return status.as_dict() if hasattr(status, "as_dict") else {"status": str(status)}
+    except Exception as exc:  # noqa: BLE001 - diagnostic only
+        return {"error": str(exc)}
+
+
+def _install_signal_handlers(stop: StopRequest) -> dict[int, object]:
+    """First Ctrl-C: stop safely and save. Second: raise at once (the loop's finally zeroes torque
+    and disables). SIGTERM: stop safely. Only possible from the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    presses = {"n": 0}
+
+    def on_sigint(signum: int, frame: object) -> None:
+        presses["n"] += 1
+        if presses["n"] == 1:
+            stop.request(INTERRUPTED, "Ctrl-C")
+        else:
+            raise KeyboardInterrupt
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        stop.request(TERMINATED, "SIGTERM")
+
+    previous = {signal.SIGINT: signal.getsignal(signal.SIGINT), signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
+    signal.signal(signal.SIGINT, on_sigint)
+    signal.signal(signal.SIGTERM, on_sigterm)
+    return previous
+
+
+def _restore_signal_handlers(previous: dict[int, object]) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)  # type: ignore[arg-type]
