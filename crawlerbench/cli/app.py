@@ -17,7 +17,7 @@ app = typer.Typer(
 )
 
 # Add a command by writing cli/<name>.py with register(app) and listing it here.
-COMMAND_MODULES: list[str] = ["check", "probe", "sim", "plant"]
+COMMAND_MODULES: list[str] = ["check", "probe", "sim", "plant", "run"]
 
 
 def _version(value: bool) -> None:

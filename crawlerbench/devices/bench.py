@@ -12,6 +12,7 @@ report position and speed, and a missing undriven drive is still a fault, since 
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -131,6 +132,7 @@ class Bench:
         self._pending_faults: list[str] = []  # found while writing, reported by the next read()
         self._sent = np.zeros(3, dtype=np.int32)
         self._marks = [0, 0, 0]
+        self._marks2 = [0, 0, 0]
         self._zero = np.zeros(3)
 
     @classmethod
@@ -239,6 +241,7 @@ class Bench:
                 self._pending_faults.append("left torque streaming: " + drive.not_ready_reason())
                 drive.streaming = False
             self._marks[i] = drive.tpdo1_count
+            self._marks2[i] = drive.tpdo2_count
         self.network.send_message(COB_SYNC, b"")
         self.master_heartbeat.poll(now)
         self.cycle_index += 1
@@ -246,7 +249,8 @@ class Bench:
     def wait_responses(self, timeout_s: float) -> bool:
         """Lock-step: wait until every drive answered the last SYNC with TPDO1; False on timeout."""
         deadline = self._clock() + timeout_s
-        while any(d.tpdo1_count == self._marks[i] for i, d in enumerate(self.drives)):
+        while any(d.tpdo1_count == self._marks[i] or d.tpdo2_count == self._marks2[i]
+                  for i, d in enumerate(self.drives)):
             if self._clock() > deadline:
                 return False
             time.sleep(0.0002)
@@ -324,6 +328,26 @@ class Bench:
             except (can.CanError, OSError, RuntimeError) as exc:
                 report.problems.append(f"node {drive.node_id}: NMT pre-operational not sent: {exc}")
         return report
+
+    def emergency_stop(self) -> None:
+        """The second Ctrl-C: zero torque and disable voltage on every drive at once, no confirmation
+        awaited (the operator asked to get out now). Never raises."""
+        self.running = False
+        self.started = False
+        now = self._clock()
+        for drive in self.drives:
+            drive.command_permille = 0
+            drive.streaming = False
+            drive.machine.set_goal(Goal.DISABLED, now)
+        for _ in range(2):
+            for drive in self.drives:
+                with contextlib.suppress(Exception):
+                    drive.send_rpdo(now)
+            with contextlib.suppress(Exception):
+                self.network.send_message(COB_SYNC, b"")
+        for drive in self.drives:
+            with contextlib.suppress(Exception):
+                drive.enter_pre_operational()
 
     def _cycle_until_reached(self, deadline_s: float, report: StopReport) -> set[int]:
         marks = {d.node_id: d.tpdo1_count for d in self.drives}

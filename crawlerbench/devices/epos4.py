@@ -130,6 +130,7 @@ class Epos4Drive:
         self._t1: tuple[int, int, int, float] | None = None
         self._t2: tuple[int, int, float] | None = None
         self._rx1_count = 0
+        self._rx2_count = 0
         self._seen_rx1 = 0
         self.missed_cycles = 0
         network.subscribe(od.COB_TPDO[0] + node_id, self._on_tpdo1)
@@ -234,12 +235,18 @@ class Epos4Drive:
         if len(data) >= _TPDO2.size:
             pos, vel = _TPDO2.unpack_from(data, 0)
             self._t2 = (pos, vel, self._clock())
+            self._rx2_count += 1
 
     # ---- cycle path ---------------------------------------------------------------------------
     @property
     def tpdo1_count(self) -> int:
         """TPDO1 frames received so far (grows by one per answered SYNC)."""
         return self._rx1_count
+
+    @property
+    def tpdo2_count(self) -> int:
+        """TPDO2 frames (position, velocity) received so far."""
+        return self._rx2_count
 
     @property
     def statusword(self) -> int | None:

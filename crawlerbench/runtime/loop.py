@@ -66,6 +66,8 @@ class BenchIO(Protocol):
 
     def drive_states(self) -> list[str]: ...
 
+    def emergency_stop(self) -> None: ...
+
 
 @dataclass(frozen=True)
 class LoopSettings:
@@ -82,7 +84,7 @@ class LoopSettings:
 
     @property
     def cycles(self) -> int:
-        return int(round(self.duration_s * self.rate_hz))
+        return round(self.duration_s * self.rate_hz)
 
 
 @dataclass
@@ -197,7 +199,7 @@ def run_loop(
                     pass
             else:
                 stats.skipped_slots += clock.advance(skip_to_now=overrun)
-    except BaseException as exc:  # noqa: BLE001 - every exception must reach the safe stop below
+    except BaseException as exc:
         outcome.exception = exc
         outcome.traceback_text = traceback.format_exc()
         if isinstance(exc, KeyboardInterrupt):
@@ -208,7 +210,12 @@ def run_loop(
     finally:
         outcome.cycles = k
         outcome.stop_path.append("zero torque + SYNC")
-        outcome.stop_report = io.safe_stop()
+        try:
+            outcome.stop_report = io.safe_stop()
+        except KeyboardInterrupt:  # second Ctrl-C during the orderly stop: get out now
+            io.emergency_stop()
+            outcome.stop_path.append("emergency: zero torque + disable voltage, unconfirmed (second Ctrl-C)")
+            outcome.stop_report = None
         outcome.stop_path.extend(["quick stop / disable (statusword-confirmed)", "NMT pre-operational"])
         outcome.timing = stats.summary()
         if live is not None:

@@ -29,7 +29,6 @@ from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..devices import epos4_objects as od
 from ..devices.bench import Bench, BringUpError, cycle_ms_for
 from ..devices.epos4 import DriveError
-from ..devices.probe import probe
 from ..runtime.live import LiveState, LiveView
 from ..runtime.loop import COMPLETED, INTERRUPTED, TERMINATED, LoopSettings, StopRequest, run_loop
 from ..runtime.realtime import SchedulerInfo, apply_realtime, restore_normal
@@ -88,9 +87,7 @@ class TrialResult:
 
 
 def _vcan_available(channel: str) -> bool:
-    return Path(f"/sys/class/net/{channel}").exists() and "vcan" in Path(f"/sys/class/net/{channel}/type").read_text(
-        errors="ignore"
-    ) or channel.startswith("vcan") and Path(f"/sys/class/net/{channel}").exists()
+    return channel.startswith("vcan") and Path(f"/sys/class/net/{channel}").exists()
 
 
 def sim_bus_settings(requested: BusSettings) -> BusSettings:
@@ -111,24 +108,15 @@ def sim_bus_settings(requested: BusSettings) -> BusSettings:
 
 
 def _nodes_answering(settings: BusSettings, profile: Profile) -> tuple[list[int], list[int]]:
-    """(answering, expected) drive + IMU node IDs on the bus, from a short probe."""
-    import canopen
+    """(answering, expected) drive node IDs on the bus: one SDO request each and a short listen."""
+    from ..sim.occupancy import nodes_answering
 
-    expected = [d.node_id.value for d in profile.drivetrains] + [profile.can.imu_node_id.value]
+    expected = [d.node_id.value for d in profile.drivetrains]
     bus = open_bus(settings)
-    network = canopen.Network(bus)
-    network.notifier = None
     try:
-        import can
-
-        network.notifier = can.Notifier(bus, network.listeners, 1)
-        result = probe(network, profile, timeout_s=0.3)
+        return nodes_answering(bus, expected, timeout_s=0.3), expected
     finally:
-        if network.notifier is not None:
-            network.notifier.stop()
         bus.shutdown()
-    answering = sorted({n.node_id for n in result.nodes} & set(expected))
-    return answering, expected
 
 
 def _is_simulated_drive(bench: Bench) -> bool:
@@ -136,14 +124,14 @@ def _is_simulated_drive(bench: Bench) -> bool:
     for drive in bench.drives:
         try:
             raw = drive.node.sdo.upload(od.SIM_MARKER, 0)
-        except Exception:  # noqa: BLE001 - an abort or timeout means "not our simulator"
+        except Exception:
             continue
         if raw.rstrip(b"\x00").decode(errors="ignore") == SIM_MARKER_TEXT:
             return True
     return False
 
 
-def run_trial(opts: RunOptions) -> TrialResult:  # noqa: C901 - the sequence is the point
+def run_trial(opts: RunOptions) -> TrialResult:
     """Run one trial; raises TrialError (or ConfigError / BusOpenError) before anything moved."""
     # 1. validate every input before touching the bus
     prof_l = load_profile(opts.profile)
@@ -298,8 +286,10 @@ def run_trial(opts: RunOptions) -> TrialResult:  # noqa: C901 - the sequence is 
         record["stop_reason"] = outcome.stop_reason
         record["stop_detail"] = outcome.stop_detail
         record["stop_path"] = outcome.stop_path
-        record["safe_stop"] = {"confirmed": report.confirmed, "final_state": report.final_state,  # type: ignore
-                               "problems": report.problems}  # type: ignore[attr-defined]
+        record["safe_stop"] = (
+            {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems}
+            if report is not None else {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"]}
+        )
         if outcome.traceback_text and outcome.stop_reason != INTERRUPTED:
             (out_dir / "error.log").write_text(outcome.traceback_text)
             record["files"]["error"] = "error.log"
@@ -336,9 +326,11 @@ def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...]) -
 
 def _sim_final_state(plant: object) -> dict:
     try:
+        import dataclasses
+
         status = plant.status()  # type: ignore[attr-defined]
-        return status.as_dict() if hasattr(status, "as_dict") else {"status": str(status)}
-    except Exception as exc:  # noqa: BLE001 - diagnostic only
+        return dataclasses.asdict(status) if dataclasses.is_dataclass(status) else {"status": str(status)}
+    except Exception as exc:
         return {"error": str(exc)}
 
 

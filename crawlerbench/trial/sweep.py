@@ -14,6 +14,8 @@ t >= settle_s (after the start transient):
   The average (one second at 50 Hz) makes a verdict about sustained slip, not about one sample of
   the sign law's chattering.
 
+Each ξ is run ``repeats`` times in the same batch (each row draws its own sensor noise), and passes
+only when every repeat passes: the verdict is about the controller, not one noise realisation.
 The surface limit is the lowest grid value from which every higher grid value passes too (the
 passing range reaching the top of the grid); ``None`` when even the top fails.
 """
@@ -113,6 +115,7 @@ def surface_limit(
     criteria: SweepCriteria | None = None,
     seed: int = 0,
     switching: str | None = None,
+    repeats: int = 3,
 ) -> SweepResult:
     """Run the whole ξ grid as one batch and find the surface limit of setup + controller.
 
@@ -122,12 +125,18 @@ def surface_limit(
     grid = np.asarray(xi_grid, dtype=float).reshape(-1)
     if grid.size == 0 or not np.all(grid > 0):
         raise ValueError("the xi grid must hold positive values")
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    rows = np.repeat(grid, repeats)
     if controller == "slip":
         ctrl = make_slip(profile, setup, scenario, switching=switching)
     else:
         ctrl = make_controller(controller, profile, setup, scenario)
-    res = simulate(profile, setup, scenario, ctrl, duration_s=duration_s, seed=seed, batch=grid.size, xi_scale=grid)
-    tracking_ok, slip_ok, max_slip, rmin, rmax = evaluate(res, scenario.reference_rad_s, crit)
+    res = simulate(profile, setup, scenario, ctrl, duration_s=duration_s, seed=seed, batch=rows.size, xi_scale=rows)
+    per_row = evaluate(res, scenario.reference_rad_s, crit)
+    tracking_ok, slip_ok = (v.reshape(grid.size, repeats).all(axis=1) for v in per_row[:2])
+    max_slip, rmax = (v.reshape(grid.size, repeats).max(axis=1) for v in (per_row[2], per_row[4]))
+    rmin = per_row[3].reshape(grid.size, repeats).min(axis=1)
     return SweepResult(
         setup=setup,
         controller=controller,

@@ -1,0 +1,95 @@
+"""`crawlerbench run`: one trial on the robot, on vcan0, or on the in-process simulated plant."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from ..bus.open import BusOpenError
+from ..config import load_profile
+from ..control.factory import CONTROLLER_NAMES
+from ..trial.record import to_jsonable
+from ..trial.runner import RunOptions, TrialError, run_trial
+from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
+from .common import EXIT_BUS, UserError, check_choice, check_setup, console, err_console, guarded
+
+PLANTS = ("auto", "hw", "sim")
+
+
+@guarded
+def run(
+    setup: str = typer.Option("3wd", "--setup", help="1wd | 2wd | 3wd: which drivetrains carry a motor."),
+    ctrl: str = typer.Option("pid", "--ctrl", help="open-loop | pid | slip."),
+    scenario: str = typer.Option("nom", "--scenario", help="Built-in scenario name or a YAML path."),
+    profile: str | None = typer.Option(None, "--profile", help="Profile YAML (default: built-in lab-crawler)."),
+    plant: str = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim."),
+    interface: str | None = INTERFACE_OPTION,
+    channel: str | None = CHANNEL_OPTION,
+    bitrate: int | None = BITRATE_OPTION,
+    rate: float | None = typer.Option(None, "--rate", help="Loop rate in Hz (default: the profile's, 50 Hz)."),
+    duration: float | None = typer.Option(None, "--duration", help="Trial length in s (default: the scenario's)."),
+    fast: bool = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the simulated plant's noise."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>)."),
+    torque_nm: float | None = typer.Option(None, "--torque-nm", help="Open-loop torque per driven wheel [Nm]."),
+    json_out: bool = typer.Option(False, "--json", help="Print the trial record as JSON on stdout."),
+    no_input: bool = typer.Option(False, "--no-input", help="Never prompt (CI); hardware then needs --yes."),
+    yes: bool = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt."),
+    operator: str | None = typer.Option(None, "--operator", help="Operator name for the record."),
+    station: str | None = typer.Option(None, "--station", help="Test station for the record."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC."),
+) -> None:
+    """Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots."""
+    check_setup(setup)
+    check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
+    check_choice(plant, PLANTS, "--plant")
+    if rate is not None and not rate > 0:
+        raise UserError(f"--rate: expected a positive number of Hz, found {rate:g}")
+    prof = load_profile(profile).doc
+    settings = bus_settings(interface, channel, bitrate, prof)
+    say_console = err_console if json_out else console
+    interactive = sys.stdin.isatty() and not no_input
+
+    def confirm(question: str) -> bool:
+        return typer.confirm(question, default=False)
+
+    opts = RunOptions(
+        setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
+        rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes,
+        torque_nm=torque_nm, operator=operator, station=station, realtime=realtime,
+        live=sys.stdout.isatty() and not json_out,
+        confirm=confirm if interactive else None,
+        say=lambda text: say_console.print(text, markup=False, highlight=False),
+    )
+    try:
+        result = run_trial(opts)
+    except TrialError as exc:
+        raise UserError(str(exc), exc.exit_code) from None
+    except BusOpenError as exc:
+        raise UserError(str(exc), EXIT_BUS) from None
+    rec = result.record
+    if json_out:
+        typer.echo(json.dumps(to_jsonable(rec), indent=2))
+    else:
+        m = rec.get("metrics") or {}
+        loop = rec.get("loop", {})
+        console.print(
+            f"[bold]{rec['verdict'].upper()}[/]  {setup} · {ctrl} · {rec['scenario']} on {rec['plant']}  "
+            f"stop: {rec.get('stop_reason')} {rec.get('stop_detail') or ''}".rstrip()
+        )
+        if m:
+            console.print(
+                f"distance {m.get('distance_rad', float('nan')):.3f} rad   mean |slip| "
+                f"{m.get('mean_abs_slip', float('nan')):.3f}   IAE {m.get('iae', float('nan')):.4f}   "
+                f"MEACI {m.get('meaci', float('nan')):.2f} Nm   lateness p99 {loop.get('lateness_p99_ms', 0):.3f} ms"
+                f"   overruns {loop.get('overruns', 0)}"
+            )
+        console.print(f"results: {result.out_dir}")
+    raise typer.Exit(result.exit_code)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("run")(run)
