@@ -17,7 +17,9 @@ app = typer.Typer(
 )
 
 # Add a command by writing cli/<name>.py with register(app) and listing it here.
-COMMAND_MODULES: list[str] = ["check", "probe", "sim", "plant", "run"]
+COMMAND_MODULES: list[str] = [
+    "check", "probe", "sim", "plant", "run", "sweep", "fit", "validate", "replay", "trial", "campaign", "report",
+]
 
 
 def _version(value: bool) -> None:
@@ -39,3 +41,7 @@ for _name in COMMAND_MODULES:
 
 def main() -> None:
     app()
+
+
+if __name__ == "__main__":
+    main()

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 import sys
 import time
+from pathlib import Path
 
 import typer
 
 from ..bus import open_bus
 from ..config import load_profile, load_scenario
 from ..config.scenario import FAULT_KINDS
+from ..sim.cia402 import State
 from ..sim.faults import describe, parse_fault_option
 from ..sim.occupancy import nodes_answering
 from ..sim.plant import SimulatedPlant
@@ -18,6 +23,8 @@ from .common import EXIT_FAIL, UserError, check_setup, console, guarded, is_tty
 
 STATUS_PERIOD_TTY_S = 0.25
 STATUS_PERIOD_LOG_S = 5.0
+STATUS_FILE_POLL_S = 0.02  # --status-file: how often the drives' states are sampled
+STATUS_FILE_REFRESH_S = 1.0  # ... and rewritten at least this often when nothing changed
 
 
 @guarded
@@ -35,6 +42,10 @@ def plant_command(
         "scenario faults: at, until, by, node, share, delay_ms, code). Repeatable."
     ),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many seconds (default: Ctrl-C)."),
+    status_file: Path | None = typer.Option(
+        None, "--status-file", help="Keep the drives' own state as JSON in this file (rewritten on every state "
+        "change, each second and at exit), for scripts and tests in another process."
+    ),
 ) -> None:
     """Impersonate the crawler's drives and IMU on a CAN bus so any master can drive it."""
     check_setup(setup)
@@ -71,24 +82,80 @@ def plant_command(
     for f in plant.schedule.faults:
         console.print(f"fault: {describe(f)}", markup=False)
     console.print("Ctrl-C to stop" if duration is None else f"stopping after {duration:g} s", markup=False)
-    _serve(plant, duration)
+    _serve(plant, duration, StatusFile(status_file, plant) if status_file is not None else None)
 
 
-def _serve(plant: SimulatedPlant, duration_s: float | None) -> None:
-    """Run until the duration ends or Ctrl-C, keeping one status line up to date."""
+def _serve(plant: SimulatedPlant, duration_s: float | None, status: StatusFile | None = None) -> None:
+    """Run until the duration ends or Ctrl-C, keeping one status line (and the status file) up to date."""
     live = is_tty()
     period = STATUS_PERIOD_TTY_S if live else STATUS_PERIOD_LOG_S
+    step = min(period, STATUS_FILE_POLL_S) if status is not None else period
     plant.start()
-    started = time.monotonic()
+    started = last_line = time.monotonic()
     try:
+        _show(plant.status_line(), live)
         while duration_s is None or time.monotonic() - started < duration_s:
-            _show(plant.status_line(), live)
-            time.sleep(min(period, duration_s - (time.monotonic() - started)) if duration_s else period)
+            if status is not None:
+                status.poll()
+            if time.monotonic() - last_line >= period:
+                _show(plant.status_line(), live)
+                last_line = time.monotonic()
+            time.sleep(max(0.0, min(step, duration_s - (time.monotonic() - started))) if duration_s else step)
     finally:
         plant.stop()
+        if status is not None:
+            status.poll(final=True)
         if live:
             sys.stdout.write("\n")
         console.print(plant.status_line(), markup=False, soft_wrap=True)
+
+
+class StatusFile:
+    """``--status-file``: the simulated drives' own state as one JSON document, replaced atomically.
+
+    Sampled every STATUS_FILE_POLL_S; rewritten when a drive's CiA 402 state, NMT state or error code
+    changes, at least every STATUS_FILE_REFRESH_S, and at exit (``"final": true``). Times are wall-clock
+    ``time.time()`` (comparable with other processes and with the kernel's CAN timestamps); per drive,
+    ``state_since`` is when its current state was first sampled, ``enabled_at`` / ``left_enabled_at`` when
+    it last entered / left OPERATION ENABLED (resolution: the sampling period).
+    """
+
+    def __init__(self, path: Path, plant: SimulatedPlant):
+        self.path = path
+        self.plant = plant
+        self._key: tuple | None = None
+        self._written = 0.0
+        self._seen: dict[int, dict] = {}  # node -> {state, state_since, enabled_at, left_enabled_at}
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+    def poll(self, final: bool = False) -> None:
+        s = self.plant.status()
+        now = time.time()
+        for d in s.drives:
+            seen = self._seen.setdefault(d.node_id, {"state": None, "state_since": now, "enabled_at": None,
+                                                      "left_enabled_at": None})
+            if d.state != seen["state"]:
+                if d.state == State.OPERATION_ENABLED:
+                    seen["enabled_at"] = now
+                elif seen["state"] == State.OPERATION_ENABLED:
+                    seen["left_enabled_at"] = now
+                seen["state"], seen["state_since"] = d.state, now
+        key = tuple((d.state, d.nmt_state, d.error_code) for d in s.drives)
+        if not final and key == self._key and now - self._written < STATUS_FILE_REFRESH_S:
+            return
+        self._key, self._written = key, now
+        drives = []
+        for d in s.drives:
+            seen = self._seen[d.node_id]
+            drives.append(dataclasses.asdict(d) | {"state": d.state.name, "state_since": seen["state_since"],
+                                                   "enabled_at": seen["enabled_at"],
+                                                   "left_enabled_at": seen["left_enabled_at"]})
+        doc = {"written_at": now, "pid": os.getpid(), "final": final, "t_s": s.t_s, "scenario_t_s": s.scenario_t_s,
+               "syncs": s.syncs, "imu_samples": s.imu_samples, "active_faults": list(s.active_faults),
+               "fast": s.fast, "drives": drives}
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        tmp.write_text(json.dumps(doc, indent=1))
+        os.replace(tmp, self.path)
 
 
 def _show(line: str, live: bool) -> None:

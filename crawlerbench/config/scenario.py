@@ -8,11 +8,12 @@ controlled (that is ``--ctrl``). Schedules are piecewise constant: each entry ho
 from __future__ import annotations
 
 import math
+import string
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from .common import NonNegativeFloat, PositiveFloat, Strict
+from .common import NonNegativeFloat, PositiveFloat, Source, Strict
 
 SurfaceCase = Literal["NOM", "S1", "S2", "other"]
 
@@ -88,6 +89,154 @@ class Fault(Strict):
         return self
 
 
+# --- operator steps and pass/fail limits (scripted trials and campaigns, docs/campaigns.md) ---
+
+StepKind = Literal["confirm", "value", "yes-no", "note"]
+# what a step's text / mechanical key may name as {placeholder}; filled in by trial/steps.py
+STEP_PLACEHOLDERS: tuple[str, ...] = (
+    "setup", "ctrl", "scenario", "driven", "start_angle_rad", "start_angle_deg", "duration_s", "reference_rad_s",
+)
+STEP_SETUPS: tuple[str, ...] = ("1wd", "2wd", "3wd")  # config/profile.py SETUP_NAMES (no import cycle)
+STEP_CTRLS: tuple[str, ...] = ("open-loop", "pid", "slip")  # control/factory.py CONTROLLER_NAMES
+# limit metric -> unit: the record's metrics (trial/metrics.py) plus loop timing and signal loss
+LIMIT_METRICS: dict[str, str] = {
+    "distance_rad": "rad", "mean_abs_slip": "-", "iae": "rad/s", "meaci": "Nm", "energy_j": "J",
+    "energy_per_rad": "J/rad", "loop.lateness_p99_ms": "ms", "loop.lateness_max_ms": "ms", "loop.overruns": "-",
+    "signals_lost": "-",
+}
+
+
+def _check_placeholders(text: str | None) -> str | None:
+    if text is None:
+        return text
+    try:
+        parts = [(f, spec, conv) for _, f, spec, conv in string.Formatter().parse(text) if f is not None]
+    except ValueError as exc:
+        raise ValueError(f"text with balanced {{placeholders}} ({exc})") from None
+    if any(spec or conv for _, spec, conv in parts):
+        raise ValueError("plain {placeholders} without format specs (values come pre-formatted)")
+    names = [f for f, _, _ in parts]
+    bad = [n for n in names if n not in STEP_PLACEHOLDERS]
+    if bad:
+        raise ValueError(f"placeholders among {{{'}, {'.join(STEP_PLACEHOLDERS)}}}, found {{{bad[0]}}}")
+    return text
+
+
+def _check_names(values: list[str] | None, allowed: tuple[str, ...], what: str) -> list[str] | None:
+    for v in values or []:
+        if v not in allowed:
+            raise ValueError(f"{what} among {', '.join(allowed)}, found {v!r}")
+    return values
+
+
+class OperatorStep(Strict):
+    """One instruction to the operator before or after a trial; its answer is stored in the record.
+
+    ``mechanical`` names the mechanical state the step sets up (e.g. ``"motors: {driven}"``,
+    ``"clamping: 60 %"``): a campaign asks such a step only when that state differs from the
+    previous trial's. Steps without it (place the crawler, clear the member) are asked every trial.
+    ``default`` is the answer taken with ``--no-input``.
+    """
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", description="key of the answer in the record")
+    text: str = Field(min_length=1)
+    kind: StepKind = "confirm"
+    unit: str | None = Field(default=None, description="unit of a 'value' answer (bar, mm, degC, ...)")
+    min: float | None = None
+    max: float | None = None
+    default: bool | float | str | None = None
+    mechanical: str | None = None
+    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
+    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
+
+    _text = field_validator("text", "mechanical")(_check_placeholders)
+
+    @field_validator("setups")
+    @classmethod
+    def _setups(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_SETUPS, "setups")
+
+    @field_validator("ctrls")
+    @classmethod
+    def _ctrls(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_CTRLS, "controllers")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> OperatorStep:
+        if self.kind == "value":
+            if not self.unit:
+                raise ValueError(f"a 'unit' for the value step {self.id!r}")
+            if self.min is not None and self.max is not None and not self.min <= self.max:
+                raise ValueError(f"'min' <= 'max' in step {self.id!r}")
+            if self.default is not None:
+                if isinstance(self.default, bool) or not isinstance(self.default, int | float):
+                    raise ValueError(f"a numeric 'default' for the value step {self.id!r}")
+                if (self.min is not None and self.default < self.min) or (
+                    self.max is not None and self.default > self.max
+                ):
+                    raise ValueError(f"a 'default' within [min, max] in step {self.id!r}")
+        elif self.unit is not None or self.min is not None or self.max is not None:
+            raise ValueError(f"'unit', 'min' and 'max' only on value steps (step {self.id!r} is {self.kind})")
+        if self.kind in ("confirm", "yes-no") and self.default is not None and not isinstance(self.default, bool):
+            raise ValueError(f"a true/false 'default' for the {self.kind} step {self.id!r}")
+        if self.kind == "note" and self.default is not None and not isinstance(self.default, str):
+            raise ValueError(f"a text 'default' for the note step {self.id!r}")
+        return self
+
+
+class Steps(Strict):
+    before: list[OperatorStep] = Field(default=[], description="asked before the drives are brought up")
+    after: list[OperatorStep] = Field(default=[], description="asked after the safe stop")
+
+    @model_validator(mode="after")
+    def _unique(self) -> Steps:
+        ids = [s.id for s in (*self.before, *self.after)]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"unique step ids, found {dup[0]!r} twice")
+        return self
+
+
+class Limit(Strict):
+    """A pass/fail limit on one metric of the record; the verdict shows measured, limit and margin."""
+
+    metric: str
+    min: float | None = None
+    max: float | None = None
+    unit: str
+    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
+    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
+    source: Source
+
+    @field_validator("metric")
+    @classmethod
+    def _metric(cls, v: str) -> str:
+        if v not in LIMIT_METRICS:
+            raise ValueError(f"a metric among {', '.join(LIMIT_METRICS)}, found {v!r}")
+        return v
+
+    @field_validator("setups")
+    @classmethod
+    def _setups(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_SETUPS, "setups")
+
+    @field_validator("ctrls")
+    @classmethod
+    def _ctrls(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_CTRLS, "controllers")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Limit:
+        if self.min is None and self.max is None:
+            raise ValueError(f"a 'min' and/or a 'max' for the limit on {self.metric}")
+        if self.min is not None and self.max is not None and not self.min <= self.max:
+            raise ValueError(f"'min' <= 'max' for the limit on {self.metric}")
+        expected = LIMIT_METRICS.get(self.metric)
+        if expected is not None and self.unit != expected:
+            raise ValueError(f"unit {expected!r} for {self.metric}, found {self.unit!r}")
+        return self
+
+
 class Scenario(Strict):
     schema_version: Literal[1]
     name: str
@@ -111,4 +260,6 @@ class Scenario(Strict):
         default=None, description="imposed traction per wheel over time (observer test, Fig. 14)"
     )
     faults: list[Fault] = Field(default=[], description="faults injected by the simulated plant (sim/faults.py)")
+    steps: Steps = Field(default=Steps(), description="operator steps before / after the trial (trial/steps.py)")
+    limits: list[Limit] = Field(default=[], description="pass/fail limits on the metrics (trial/verdict.py)")
     source: str = ""

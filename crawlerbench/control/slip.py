@@ -13,8 +13,9 @@ which makes ė = −k·e − (R_w / (κ·J_w·v_e))·(ρ_r·s(e) + J_w·x·v̇_e
 The crawler-acceleration feedforward (J_w/R_w)·x·v̇_e of the full derivation is left to the
 switching term: computed from the model it multiplies the observer's traction error by
 J_w·x·L2²/(R_w·J_c) (1.6·x Nm per N with the lab profile) and drove the wheels the wrong way in
-the table6 run; see docs/slip-controller.md §4. ρ_r is a torque (Nm), as in the paper's Eqs. 25 and 35 where it must dominate the observer's
-torque error. s(e) is sign(e) (the paper's) or the boundary-layer saturation clip(e/φ, −1, 1).
+the table6 run; see docs/slip-controller.md §4. ρ_r is a torque (Nm), as in the paper's Eqs. 25
+and 35 where it must dominate the observer's torque error. s(e) is sign(e) (the paper's) or the
+boundary-layer saturation clip(e/φ, −1, 1).
 
 Bumpless transfer: when a wheel changes hands (PID -> slip or back), the difference between the
 torque the wheel had and the new source's torque is kept as an offset that decays with time
@@ -151,7 +152,9 @@ class NominalModel:
 
 @dataclass(frozen=True)
 class SlipLawParams:
-    """Table 5 and Eq. 14 values plus the two choices the paper leaves open."""
+    """Table 5 / Eq. 14 values (k, a, ρ_r in Nm, c_d, T, thresholds) plus what the paper leaves open:
+    switching and boundary_layer (docs/slip-controller.md §7), the hand-over time constant, and the
+    time constant of the complementary crawler-speed filter used for the slip estimate (§6)."""
 
     k_per_s: float = 6.0
     a: float = 40.0
@@ -161,7 +164,7 @@ class SlipLawParams:
     supervisor_on: float = 0.10
     supervisor_off: float = 0.05
     switching: str = "sign"
-    boundary_layer: float = 0.02
+    boundary_layer: float = 0.05
     transfer_time_s: float = 0.04
     rate_filter_time_s: float = 0.05
 
@@ -224,7 +227,7 @@ class SlipController:
         2.7 % of slip, and the 43 Hz sample-and-hold lags by up to 23 ms while the crawler
         accelerates; both trip the supervisor's 0.10 threshold on a wheel that does not slip. A
         plain low-pass removes the noise but adds lag. The encoders are noise-free and lag-free, and
-        the wheel closest to the crawler's speed (an undriven or least-loaded wheel) is the classic
+        the slowest wheel in the driving direction (an undriven or least-loaded wheel) is the classic
         ABS reference speed; the IMU corrects its slow offset, so a slip of all wheels at once is
         still seen, about one filter time constant later. The PID keeps the raw IMU rate.
         """
@@ -233,7 +236,9 @@ class SlipController:
         if tf <= 0:
             return rate
         prev_est = np.where(np.isfinite(self.rate_filtered_rad_s), self.rate_filtered_rad_s, rate)
-        ref = np.take_along_axis(w, np.nanargmin(np.abs(np.nan_to_num(w, nan=np.inf) - prev_est[:, None]), axis=1)[:, None], 1)[:, 0]
+        d = np.where(np.nan_to_num(prev_est) < 0, -1.0, 1.0)
+        # the slowest wheel in the driving direction: continuous in time as wheels overtake each other
+        ref = d * np.min(d[:, None] * w, axis=1)
         diff = rate - ref
         prev_diff = np.where(np.isfinite(self.rate_offset_rad_s), self.rate_offset_rad_s, diff)
         out_diff = prev_diff + (dt_s / (tf + dt_s)) * (diff - prev_diff)

@@ -13,6 +13,7 @@ report position and speed, and a missing undriven drive is still a fault, since 
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -133,6 +134,10 @@ class Bench:
         self._sent = np.zeros(3, dtype=np.int32)
         self._marks = [0, 0, 0]
         self._marks2 = [0, 0, 0]
+        self.lockstep = False  # set by the runner for a lock-step simulated plant: watchdogs count cycles
+        self._imu_samples_seen = 0
+        self._imu_still_cycles = 0
+        self._imu_stale_cycles = max(2, math.ceil(can_cfg.imu_stale_s.value * self.rate_hz))
         self._zero = np.zeros(3)
 
     @classmethod
@@ -280,12 +285,19 @@ class Bench:
             angle[i] = drive.scaling.increments_to_wheel_rad(s.position_inc)
             words.append(s.statusword)
         imu = self.imu.read(now)
-        if imu.stale and self.imu_required and self.running:
-            faults.append(f"IMU: no sample for {imu.age_s:.3f} s (limit {self.imu.stale_s:g} s)")
+        # In cycles too: lock-step time is not wall time, and there only the cycle count means anything.
+        if imu.samples != self._imu_samples_seen:
+            self._imu_samples_seen, self._imu_still_cycles = imu.samples, 0
+        else:
+            self._imu_still_cycles += 1
+        imu_stale = (imu.stale and not self.lockstep) or self._imu_still_cycles > self._imu_stale_cycles
+        if imu_stale and self.imu_required and self.running:
+            faults.append(f"IMU: no sample for {imu.age_s:.3f} s / {self._imu_still_cycles} cycles "
+                          f"(limit {self.imu.stale_s:g} s)")
         return BenchMeasurement(
             t_s=now, cycle_index=self.cycle_index, torque_nm=torque, wheel_speed_rad_s=speed, wheel_angle_rad=angle,
             command_permille=self._sent.copy(), statusword=(words[0], words[1], words[2]), drive_stale=stale,
-            crawler_rate_rad_s=imu.rate_rad_s, imu_age_s=imu.age_s, imu_stale=imu.stale, faults=tuple(faults),
+            crawler_rate_rad_s=imu.rate_rad_s, imu_age_s=imu.age_s, imu_stale=imu_stale, faults=tuple(faults),
             emcy=events,
         )
 

@@ -215,7 +215,8 @@ class Epos4Drive:
         Best effort (short timeout, no retry); False when the drive did not confirm.
         """
         saved = (self.node.sdo.RESPONSE_TIMEOUT, self.node.sdo.MAX_RETRIES)
-        self.node.sdo.RESPONSE_TIMEOUT, self.node.sdo.MAX_RETRIES = timeout_s, 0
+        # canopen counts attempts: MAX_RETRIES = 0 would retry forever on a silent node
+        self.node.sdo.RESPONSE_TIMEOUT, self.node.sdo.MAX_RETRIES = timeout_s, 1
         try:
             self.node.sdo.download(od.CONSUMER_HEARTBEAT, 1, _U32.pack(0))
             return True

@@ -97,7 +97,7 @@ def _read_u32(network: canopen.Network, node_id: int, sub: int, timeout_s: float
     client = canopen.sdo.SdoClient(od.COB_SDO_RX + node_id, od.COB_SDO_TX + node_id, canopen.ObjectDictionary())
     client.network = network
     client.RESPONSE_TIMEOUT = timeout_s
-    client.MAX_RETRIES = 0
+    client.MAX_RETRIES = 1  # one attempt; canopen 2.4.1 loops forever on 0
     network.subscribe(client.tx_cobid, client.on_response)
     try:
         data = client.upload(od.IDENTITY, sub)

@@ -91,7 +91,7 @@ controllers:
     supervisor_on: {value: 0.10, source: "paper: Eq. 14"}
     supervisor_off: {value: 0.05, source: "paper: Eq. 14"}
     switching: sign
-    boundary_layer: {value: 0.02, source: "estimate: slip-error width of the saturation band (boundary switching only)"}
+    boundary_layer: {value: 0.05, source: "estimate: slip-error width of the saturation band (boundary switching only); 0.02 is narrower than the discrete loop tolerates on wheel 2 (rho/phi vs R_w*dF/dlambda at 50 Hz) and lost surface range, 0.05 keeps the sign law's range with a third of its chattering (docs/results.md)"}
 
 can:
   interface: socketcan

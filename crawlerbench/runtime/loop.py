@@ -80,7 +80,7 @@ class LoopSettings:
     contact_radius_m: float
     lockstep: bool = False
     overrun: OverrunPolicy = field(default_factory=OverrunPolicy)
-    lockstep_timeout_s: float = 1.0
+    lockstep_timeout_s: float = 0.1
 
     @property
     def cycles(self) -> int:
@@ -98,6 +98,7 @@ class LoopOutcome:
     exception: BaseException | None = None
     traceback_text: str = ""
     samples_lost: int = 0
+    sync_at_stop: int | None = None  # SYNCs sent when the stop began (the next one carries zero torque)
 
 
 def run_loop(
@@ -129,12 +130,6 @@ def run_loop(
         clock.start()
         while k < n:
             lateness = 0.0 if cfg.lockstep else clock.wait()
-            overrun = lateness > tolerance
-            if stats.add(lateness, overrun) >= cfg.overrun.max_consecutive:
-                outcome.stop_reason = OVERRUNS
-                outcome.stop_detail = (f"{cfg.overrun.max_consecutive} consecutive cycles missed their deadline "
-                                       f"(last {lateness * 1e3:.2f} ms late)")
-                break
             if stop.requested:
                 outcome.stop_reason, outcome.stop_detail = stop.reason or INTERRUPTED, stop.detail
                 break
@@ -194,11 +189,18 @@ def run_loop(
                 live.overruns = stats.overruns
             k += 1
             if cfg.lockstep:
-                if not io.wait_responses(cfg.lockstep_timeout_s) and k < n:
-                    # the next read's watchdogs say which node fell silent; keep going to let them
-                    pass
-            else:
-                stats.skipped_slots += clock.advance(skip_to_now=overrun)
+                # the next read's watchdogs name a node that did not answer; waiting longer would
+                # starve the master heartbeat the drives watch
+                io.wait_responses(cfg.lockstep_timeout_s)
+                continue
+            # a cycle overruns when its work is not done by the next cycle's deadline
+            overrun = clock.clock() - clock.deadline() > tolerance
+            if stats.add(lateness, overrun) >= cfg.overrun.max_consecutive:
+                outcome.stop_reason = OVERRUNS
+                outcome.stop_detail = (f"{cfg.overrun.max_consecutive} consecutive cycles overran their period "
+                                       f"({dt * 1e3:g} ms)")
+                break
+            stats.skipped_slots += clock.advance(skip_to_now=overrun)
     except BaseException as exc:
         outcome.exception = exc
         outcome.traceback_text = traceback.format_exc()
@@ -209,6 +211,7 @@ def run_loop(
             outcome.stop_detail = f"{type(exc).__name__}: {exc}"
     finally:
         outcome.cycles = k
+        outcome.sync_at_stop = getattr(io, "cycle_index", None)
         outcome.stop_path.append("zero torque + SYNC")
         try:
             outcome.stop_report = io.safe_stop()
@@ -218,6 +221,9 @@ def run_loop(
             outcome.stop_report = None
         outcome.stop_path.extend(["quick stop / disable (statusword-confirmed)", "NMT pre-operational"])
         outcome.timing = stats.summary()
+        wall_s = clock.clock() - clock.t0
+        outcome.timing["wall_s"] = round(wall_s, 4)
+        outcome.timing["speed_vs_real_time"] = round(k * dt / wall_s, 3) if wall_s > 0 else None
         if live is not None:
             live.status = f"stopped: {outcome.stop_reason}"
             live.drive_state = io.drive_states()

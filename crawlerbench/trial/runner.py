@@ -37,6 +37,7 @@ from .metrics import compute_metrics
 from .plots import plot_trial
 from .record import default_run_dir, software_info, write_json_atomic
 from .signals import SignalRecorder, read_signals
+from .verdict import evaluate as evaluate_verdict
 
 PlantChoice = Literal["auto", "hw", "sim"]
 SIM_MARKER_TEXT = "crawlerbench-sim"
@@ -76,7 +77,12 @@ class RunOptions:
     plots: bool = True
     faults: list = field(default_factory=list)
     confirm: Callable[[str], bool] | None = None  # asks the operator; None = never ask
+    # Plugs for tests and tools (OpenHTF-style): wrap the controller, see the simulated plant.
+    controller_wrapper: Callable[[object], object] | None = None
+    on_plant: Callable[[object], None] | None = None
+    sim_record: bool = False
     say: Callable[[str], None] = print
+    steps: object | None = None  # trial.steps.StepRunner: operator steps before / after (None: none asked)
 
 
 @dataclass
@@ -153,8 +159,13 @@ def run_trial(opts: RunOptions) -> TrialResult:
     if opts.fast and opts.plant == "hw":
         raise TrialError("--fast: lock-step exists only for the simulated plant; drop --fast or use --plant sim")
     controller = make_controller(opts.ctrl, profile, opts.setup, scenario, torque_nm=opts.torque_nm)
+    if opts.controller_wrapper is not None:
+        controller = opts.controller_wrapper(controller)  # type: ignore[assignment]
     requested = opts.bus or BusSettings(interface=profile.can.interface, channel=profile.can.channel,
                                         bitrate=profile.can.bitrate.value)
+
+    # operator steps before the trial: nothing is opened yet, so an abort leaves nothing behind
+    steps_before = opts.steps.before(scenario, profile, opts.setup, opts.ctrl, duration_s) if opts.steps else None  # type: ignore[attr-defined]
 
     # 2. which plant answers
     plant_kind = "hardware"
@@ -194,7 +205,9 @@ def run_trial(opts: RunOptions) -> TrialResult:
         from ..sim.plant import SimulatedPlant
 
         sim_plant = SimulatedPlant(profile, opts.setup, scenario, open_bus(master_bus), fast=opts.fast,
-                                   seed=opts.seed, faults=list(opts.faults))
+                                   seed=opts.seed, faults=list(opts.faults), record=opts.sim_record)
+        if opts.on_plant is not None:
+            opts.on_plant(sim_plant)
         banner = f"{banner}; plant on {master_bus.describe()}" + (" (lock-step)" if opts.fast else "")
     if banner:
         opts.say(f"[plant] {banner}")
@@ -217,6 +230,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
         "scenario_file": {"name": scenario.name, "path": scen_l.path, "sha256": scen_l.sha256},
         "files": {"signals": "signals.csv", "trace": trace_file.name},
     }
+    if steps_before is not None:
+        record["operator_steps"] = {"before": steps_before, "after": []}
     stop = StopRequest()
     sched = SchedulerInfo()
     outcome = None
@@ -228,6 +243,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
         if sim_plant is not None:
             sim_plant.start()
         bench = Bench.open(master_bus, profile, opts.setup, trace_path=trace_file, rate_hz=rate_hz)
+        bench.lockstep = opts.fast
         if plant_kind == "hardware" and _is_simulated_drive(bench):
             plant_kind = record["plant"] = "sim"
             opts.say("[plant] the drives on this bus report themselves as SIMULATED; recorded as plant: sim")
@@ -278,6 +294,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
             record["signals_lost"] = recorder.close()
 
     record["finished_at"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    if opts.steps is not None:  # after the safe stop; never raises, so the record is always written
+        record["operator_steps"]["after"] = opts.steps.after(scenario, profile, opts.setup, opts.ctrl, duration_s)  # type: ignore[attr-defined]
     record["loop"] = {**(outcome.timing if outcome else {}), "scheduler": sched.as_dict(),
                       "overrun_policy": OverrunPolicy(max_consecutive=opts.overrun_max_consecutive).describe()}
     if outcome is not None:
@@ -286,6 +304,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
         record["stop_reason"] = outcome.stop_reason
         record["stop_detail"] = outcome.stop_detail
         record["stop_path"] = outcome.stop_path
+        record["sync_at_stop"] = outcome.sync_at_stop
         record["safe_stop"] = (
             {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems}
             if report is not None else {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"]}
@@ -306,10 +325,12 @@ def run_trial(opts: RunOptions) -> TrialResult:
                 record["files"]["plots"] = [p.name for p in plot_trial(sig, out_dir, title,
                                                                       profile.setup(opts.setup).driven)]
     reason = record.get("stop_reason", COMPLETED)
-    record["verdict"] = "pass" if reason == COMPLETED else "aborted"
+    record["verdict"], record["verdict_detail"] = evaluate_verdict(record, scenario.limits, scenario.duration_s)
     write_json_atomic(out_dir / "record.json", record)
     if exit_code == 0:
         exit_code = 0 if reason == COMPLETED else (130 if reason in (INTERRUPTED, TERMINATED) else 1)
+    if exit_code == 0 and record["verdict"] == "fail":
+        exit_code = 1
     return TrialResult(record=record, out_dir=out_dir, exit_code=exit_code)
 
 

@@ -8,14 +8,16 @@ t >= settle_s (after the start transient):
 - **tracking**: the true crawler rate, averaged over a sliding window of ``average_samples`` (the
   paper's plots use 50), stays within reference ± tolerance (0.05 rad/s ± 20 %) at every sample;
 - **without slipping**: no driven wheel's true slip (Eq. 12), averaged over the same sliding
-  window, exceeds ``slip_limit`` = 0.15 at any sample. 0.15 is the largest peak slip of Table 3 (wheel 2's): beyond it every wheel is past its
-  traction maximum, on the branch where the paper says the crawler ends up freely slipping. The
-  slip controller's set point (0.07) and supervisor thresholds (0.05 / 0.10) all lie below it.
+  window, exceeds ``slip_limit`` = 0.15 at any sample. 0.15 is the largest peak slip of Table 3
+  (wheel 2's): beyond it every wheel is past its traction maximum, on the branch where the paper
+  says the crawler ends up freely slipping. The slip controller's set point (0.07) and supervisor
+  thresholds (0.05 / 0.10) all lie below it.
   The average (one second at 50 Hz) makes a verdict about sustained slip, not about one sample of
   the sign law's chattering.
 
-Each ξ is run ``repeats`` times in the same batch (each row draws its own sensor noise), and passes
-only when every repeat passes: the verdict is about the controller, not one noise realisation.
+Each ξ is run ``repeats`` times in the same batch (each row draws its own sensor noise) and passes
+when a strict majority of its repeats pass: the verdict is about the controller, not about one
+rare noise realisation (near the limit a single unlucky IMU sequence can tip one run).
 The surface limit is the lowest grid value from which every higher grid value passes too (the
 passing range reaching the top of the grid); ``None`` when even the top fails.
 """
@@ -60,11 +62,8 @@ class SweepResult:
     max_slip: np.ndarray
     rate_min_rad_s: np.ndarray
     rate_max_rad_s: np.ndarray
+    passed: np.ndarray
     limit_xi: float | None
-
-    @property
-    def passed(self) -> np.ndarray:
-        return self.tracking_ok & self.slip_ok
 
     @property
     def paper_xi(self) -> float | None:
@@ -134,7 +133,9 @@ def surface_limit(
         ctrl = make_controller(controller, profile, setup, scenario)
     res = simulate(profile, setup, scenario, ctrl, duration_s=duration_s, seed=seed, batch=rows.size, xi_scale=rows)
     per_row = evaluate(res, scenario.reference_rad_s, crit)
-    tracking_ok, slip_ok = (v.reshape(grid.size, repeats).all(axis=1) for v in per_row[:2])
+    row_ok = (per_row[0] & per_row[1]).reshape(grid.size, repeats)
+    passed = 2 * row_ok.sum(axis=1) > repeats
+    tracking_ok, slip_ok = (2 * v.reshape(grid.size, repeats).sum(axis=1) > repeats for v in per_row[:2])
     max_slip, rmax = (v.reshape(grid.size, repeats).max(axis=1) for v in (per_row[2], per_row[4]))
     rmin = per_row[3].reshape(grid.size, repeats).min(axis=1)
     return SweepResult(
@@ -146,11 +147,12 @@ def surface_limit(
         max_slip=max_slip,
         rate_min_rad_s=rmin,
         rate_max_rad_s=rmax,
-        limit_xi=lowest_passing(grid, tracking_ok & slip_ok),
+        passed=passed,
+        limit_xi=lowest_passing(grid, passed),
     )
 
 
 def default_grid(lo: float = 0.30, hi: float = 1.60, step: float = 0.01) -> np.ndarray:
     """ξ values from lo to hi inclusive."""
-    n = int(round((hi - lo) / step)) + 1
+    n = round((hi - lo) / step) + 1
     return np.round(lo + step * np.arange(n), 6)

@@ -84,12 +84,14 @@ def test_supervisor_hysteresis_and_undriven_wheels() -> None:
     assert sup.on[0].tolist() == [True, False, True]
 
 
+def crawler_accel(rate: np.ndarray, f: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The synthetic crawler (Eq. 7 without gravity): what the test integrates, not the controller."""
+    return L2 * (f.sum(axis=1) - 0.01 * normal.sum(axis=1)) / J_C
+
+
 def synthetic_nominal(mu_peak: float = 0.15, normal_n: float = 3000.0) -> NominalModel:
     def traction(slip: np.ndarray, normal: np.ndarray) -> np.ndarray:
         return normal * mu_peak * np.tanh(slip / 0.05)
-
-    def accel(theta: np.ndarray, rate: np.ndarray, f: np.ndarray, normal: np.ndarray) -> np.ndarray:
-        return L2 * (f.sum(axis=1) - 0.01 * normal.sum(axis=1)) / J_C
 
     return NominalModel(
         wheel_radius_m=R_W,
@@ -98,7 +100,6 @@ def synthetic_nominal(mu_peak: float = 0.15, normal_n: float = 3000.0) -> Nomina
         contact_radius_m=L2,
         normal_force_n=lambda th: np.full((np.shape(th)[0], 3), normal_n),
         traction_n=traction,
-        crawler_accel_rad_s2=accel,
     )
 
 
@@ -106,7 +107,7 @@ def synthetic_nominal(mu_peak: float = 0.15, normal_n: float = 3000.0) -> Nomina
 @pytest.mark.parametrize("ratio", [1.02, 1.3, 0.9])
 def test_sliding_torque_gives_the_designed_error_dynamics(kind: str, ratio: float) -> None:
     """Put the torque into the exact wheel + crawler model it was derived from:
-    ė = −k·e − R_w·ρ_r·s(e)/(κ·J_w·v)."""
+    ė = −k·e − R_w·ρ_r·s(e)/(κ·J_w·v) − x·v̇/(κ·v)  (the last term: no crawler feedforward)."""
     nom = synthetic_nominal()
     params = SlipLawParams(switching=kind)
     limiter = TorqueLimiter(1e6, driven_mask([1, 2, 3]))
@@ -118,14 +119,16 @@ def test_sliding_torque_gives_the_designed_error_dynamics(kind: str, ratio: floa
     st = smooth_slip(omega, rate, R_W, L2, params.a, FLOOR)
     normal = nom.normal_force_n(np.array([-1.1]))
     force = st.direction * nom.traction_n(st.slip, normal)
-    tau = ctrl.sliding_torque(m, st, force, normal)
+    tau = ctrl.sliding_torque(m, st, force)
     omega_dot = (tau - R_W * force - B_W * omega) / J_W
-    rate_dot = nom.crawler_accel_rad_s2(np.array([-1.1]), rate, force, normal)
+    rate_dot = crawler_accel(rate, force, normal)
     h = 1e-7
     later = smooth_slip(omega + h * omega_dot, rate + h * rate_dot, R_W, L2, params.a, FLOOR)
     e = st.slip - desired_slip(st.slip, params.desired_slip)
     gain = R_W / (st.kappa * J_W * st.contact_speed_m_s)  # slip rate per Nm of switching torque
-    expected = -params.k_per_s * e - gain * params.rho_nm * switching(e, kind, params.boundary_layer)
+    x = st.wheel_speed_m_s / st.contact_speed_m_s
+    coupling = x * (L2 * rate_dot[:, None]) / (st.kappa * st.contact_speed_m_s)
+    expected = -params.k_per_s * e - gain * params.rho_nm * switching(e, kind, params.boundary_layer) - coupling
     np.testing.assert_allclose((later.slip - st.slip) / h, expected, rtol=1e-3, atol=1e-6)
 
 

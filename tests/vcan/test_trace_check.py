@@ -6,6 +6,8 @@ duplicate PDOs) is reported, which is what makes the vcan tier fail when the mas
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import can
 import pytest
 
@@ -142,6 +144,13 @@ def test_frames_received_slightly_out_of_order_are_analysed_in_wire_order():
     late = next(i for i, m in enumerate(msgs) if m.arbitration_id == 0x287)
     msgs.insert(late + 4, msgs.pop(late))  # now after the three RPDO1s, timestamp 2 ms older
     assert check_trace(msgs, plan) == []
+    # even past the next SYNC: counted in the cycle its timestamp belongs to
+    msgs = bench_trace(cycles=6)
+    late = next(i for i, m in enumerate(msgs) if m.arbitration_id == 0x287)
+    sync2 = next(i for i, m in enumerate(msgs) if i > late and m.arbitration_id == 0x080)
+    msgs.insert(sync2, msgs.pop(late))  # recorded just after the second SYNC, 19.5 ms older
+    assert check_trace(msgs, replace(plan, reorder_tolerance_s=0.025)) == []
+    assert any("ms before a frame recorded earlier" in v for v in check_trace(msgs, plan))
 
 
 def test_time_going_backwards_beyond_the_tolerance_is_reported():

@@ -1,0 +1,102 @@
+"""`crawlerbench trial SCENARIO`: one scripted trial: the scenario's operator steps, the run, the verdict."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+
+from ..bus.open import BusOpenError
+from ..config import load_profile
+from ..control.factory import CONTROLLER_NAMES
+from ..trial.record import to_jsonable
+from ..trial.runner import RunOptions, TrialError, run_trial
+from ..trial.steps import Prompter, StepRunner, StepsAborted
+from ..trial.verdict import describe_bounds
+from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
+from .common import EXIT_BUS, EXIT_INTERRUPTED, UserError, check_choice, check_setup, console, err_console, guarded
+from .run import PLANTS
+
+
+@guarded
+def trial(
+    scenario: str = typer.Argument(..., help="Built-in scenario name (nom, s1, s2, ...) or a YAML path."),
+    setup: str = typer.Option("3wd", "--setup", help="1wd | 2wd | 3wd: which drivetrains carry a motor."),
+    ctrl: str = typer.Option("pid", "--ctrl", help="open-loop | pid | slip."),
+    profile: str | None = typer.Option(None, "--profile", help="Profile YAML (default: built-in lab-crawler)."),
+    plant: str = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim."),
+    interface: str | None = INTERFACE_OPTION,
+    channel: str | None = CHANNEL_OPTION,
+    bitrate: int | None = BITRATE_OPTION,
+    duration: float | None = typer.Option(None, "--duration", help="Trial length in s (default: the scenario's; "
+                                                                   "limits are evaluated only for that length)."),
+    fast: bool = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the simulated plant's noise."),
+    out: Path | None = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>)."),
+    json_out: bool = typer.Option(False, "--json", help="Print the trial record as JSON on stdout."),
+    no_input: bool = typer.Option(False, "--no-input", help="Never prompt: take the steps' defaults (CI)."),
+    yes: bool = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt."),
+    operator: str | None = typer.Option(None, "--operator", help="Operator name for the record."),
+    station: str | None = typer.Option(None, "--station", help="Test station for the record."),
+    realtime: bool = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC."),
+) -> None:
+    """Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits."""
+    check_setup(setup)
+    check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
+    check_choice(plant, PLANTS, "--plant")
+    prof = load_profile(profile).doc
+    settings = bus_settings(interface, channel, bitrate, prof)
+    ui = err_console if json_out else console  # --json keeps stdout for the record
+    steps = StepRunner(no_input=no_input, prompter=None if no_input else Prompter(ui),
+                       say=lambda text: ui.print(text, markup=False, highlight=False))
+
+    def confirm(question: str) -> bool:
+        return typer.confirm(question, default=False, err=json_out)
+
+    opts = RunOptions(
+        setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
+        duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes, operator=operator,
+        station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,
+        confirm=None if no_input else confirm, say=lambda text: ui.print(text, markup=False, highlight=False),
+        steps=steps,
+    )
+    try:
+        result = run_trial(opts)
+    except TrialError as exc:
+        raise UserError(str(exc), exc.exit_code) from None
+    except BusOpenError as exc:
+        raise UserError(str(exc), EXIT_BUS) from None
+    except StepsAborted as exc:
+        raise UserError(f"{exc}; nothing was started or written", exc.exit_code) from None
+    except EOFError:
+        raise UserError("end of input while asking a step: pass --no-input to take the scenario's defaults; "
+                        "nothing was started or written", EXIT_INTERRUPTED) from None
+    rec = result.record
+    if json_out:
+        typer.echo(json.dumps(to_jsonable(rec), indent=2))
+    else:
+        print_verdict(rec)
+        console.print(f"results: {result.out_dir}   report: crawlerbench report {result.out_dir}", markup=False)
+    raise typer.Exit(result.exit_code)
+
+
+def print_verdict(rec: dict) -> None:
+    """The verdict in large letters, then each limit with measured value and margin."""
+    verdict = str(rec.get("verdict", "?")).upper()
+    colour = {"PASS": "green", "FAIL": "red", "ABORTED": "yellow"}.get(verdict, "white")
+    d = rec.get("verdict_detail") or {}
+    console.print(f"\n[bold {colour}]{verdict}[/]  {rec.get('setup')} · {rec.get('controller')} · "
+                  f"{rec.get('scenario')} on {rec.get('plant')}   stop: {rec.get('stop_reason')}")
+    console.print(f"  {d.get('reason', '')}", markup=False)
+    for lim in d.get("limits", []):
+        mark = "ok  " if lim["passed"] else "FAIL"
+        measured = "not measured" if lim["measured"] is None else f"{lim['measured']:.4g} {lim['unit']}"
+        margin = "" if lim["margin"] is None else f"  margin {lim['margin']:+.3g} {lim['unit']}"
+        console.print(f"  {mark} {lim['metric']:22s} {measured:>16s}  limit {describe_bounds(lim)}{margin}",
+                      markup=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("trial")(trial)

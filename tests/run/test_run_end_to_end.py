@@ -1,0 +1,99 @@
+"""`crawlerbench run` end to end on the simulated plant: every setup x controller, the record's fields
+checked against a hand computation from signals.csv, and the files a run leaves behind."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from run_helpers import assert_stopped_safely, run_sim
+
+from crawlerbench.trial.signals import read_signals
+
+pytestmark = pytest.mark.timeout(180)
+
+DRIVEN = {"1wd": (2,), "2wd": (1, 3), "3wd": (1, 2, 3)}
+
+
+def hand_metrics(sig: dict, driven: tuple[int, ...]) -> dict:
+    t = sig["t_s"]
+    dt = np.diff(t, append=t[-1] + np.median(np.diff(t)))
+    slips = np.stack([sig[f"wheel{w}_slip"] for w in driven], axis=1)
+    torques = np.stack([sig[f"wheel{w}_torque_cmd_nm"] for w in driven], axis=1)
+    speeds = np.stack([sig[f"wheel{w}_speed_rad_s"] for w in driven], axis=1)
+    distance = sig["crawler_angle_rad"][-1] - sig["crawler_angle_rad"][0]
+    energy = float(np.sum(np.abs(torques * speeds).sum(axis=1) * dt))
+    return {
+        "distance_rad": distance,
+        "mean_abs_slip": float(np.mean(np.abs(slips))),
+        "iae": float(np.sum(np.abs(sig["reference_rad_s"] - sig["crawler_rate_rad_s"]) * dt) / dt.sum()),
+        "meaci": float(np.mean(np.abs(torques).sum(axis=1))),
+        "energy_per_rad": energy / abs(distance),
+    }
+
+
+@pytest.mark.parametrize("setup", ["1wd", "2wd", "3wd"])
+@pytest.mark.parametrize("ctrl", ["open-loop", "pid", "slip"])
+def test_every_setup_and_controller_on_nom_lock_step(tmp_path, setup, ctrl):
+    result, plant = run_sim(tmp_path, setup=setup, ctrl=ctrl, duration_s=3.0)
+    rec = result.record
+    assert rec["stop_reason"] == "completed" and result.exit_code == 0
+    assert rec["setup"] == setup and rec["controller"] == ctrl and rec["scenario"] == "nom"
+    assert rec["plant"] == "sim" and rec["bus"]["interface"] == "virtual"
+    assert rec["rate_hz"] == 50.0 and rec["duration_s"] == 3.0 and rec["cycles"] == 150
+    sig = read_signals(result.out_dir / "signals.csv")
+    assert sig["cycle"].size == 150
+    hand = hand_metrics(sig, DRIVEN[setup])
+    for key, value in hand.items():
+        assert rec["metrics"][key] == pytest.approx(value, rel=1e-6, abs=1e-9), key
+    undriven = [w for w in (1, 2, 3) if w not in DRIVEN[setup]]
+    for w in undriven:
+        assert np.all(sig[f"wheel{w}_torque_cmd_nm"] == 0.0)
+    assert_stopped_safely(result, plant)
+    # the record on disk is the record returned
+    assert json.loads((result.out_dir / "record.json").read_text())["metrics"]["meaci"] == rec["metrics"]["meaci"]
+
+
+def test_torque_limit_holds_on_the_wire(tmp_path):
+    """2wd open loop asks 84 Nm; a 3wd run with --torque-nm 80 must be held at the 3wd limit of 54 Nm."""
+    result, plant = run_sim(tmp_path, setup="3wd", ctrl="open-loop", duration_s=1.0, torque_nm=80.0)
+    applied = [t for r in plant.sync_log for t in r.torque_nm.values()]
+    assert max(applied) <= 54.0 + 1e-9
+    assert max(applied) > 53.9
+    sig = read_signals(result.out_dir / "signals.csv")
+    assert np.all(sig["wheel1_torque_cmd_nm"] <= 54.0)
+
+
+def test_short_real_time_run_and_its_timing(tmp_path):
+    result, plant = run_sim(tmp_path, setup="3wd", ctrl="pid", duration_s=2.0, fast=False)
+    rec = result.record
+    assert rec["stop_reason"] == "completed" and rec["cycles"] == 100
+    loop = rec["loop"]
+    for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "overruns", "scheduler"):
+        assert key in loop
+    assert loop["lateness_p50_ms"] <= loop["lateness_p99_ms"] <= loop["lateness_max_ms"]
+    sig = read_signals(result.out_dir / "signals.csv")
+    assert loop["lateness_max_ms"] == pytest.approx(sig["lateness_ms"].max(), abs=1e-3)
+    assert 1.5 < loop["wall_s"] < 4.0  # real time: two seconds of trial take about two seconds
+    assert_stopped_safely(result, plant)
+
+
+def test_run_leaves_record_signals_trace_and_plots(tmp_path):
+    import can
+
+    from crawlerbench.trial.runner import RunOptions, run_trial
+
+    opts = RunOptions(setup="3wd", ctrl="slip", scenario="nom", plant="sim", fast=True, duration_s=1.0,
+                      out=tmp_path / "r", no_input=True, realtime=False, say=lambda _s: None)
+    result = run_trial(opts)
+    files = {p.name for p in result.out_dir.iterdir()}
+    assert {"record.json", "signals.csv", "trace.log", "velocity.png", "slip.png", "torque.png"} <= files
+    ids = [m.arbitration_id for m in can.LogReader(result.out_dir / "trace.log")]
+    assert ids.count(0x080) >= 50  # one SYNC per cycle
+    for node in (5, 6, 7):
+        assert 0x200 + node in ids and 0x180 + node in ids and 0x280 + node in ids
+    rec = result.record
+    for key in ("software", "profile", "scenario_file", "verdict", "stop_reason", "loop", "metrics"):
+        assert key in rec
+    assert len(rec["profile"]["sha256"]) == 64

@@ -1,0 +1,492 @@
+"""The bench itself across processes on a real SocketCAN vcan0 (the vcan tier: `make test-vcan`).
+
+`crawlerbench plant -i socketcan -c vcan0` runs the simulated drives (5, 6, 7) and IMU (120) in one
+process; `crawlerbench probe` and `crawlerbench run --plant hw` talk to it from others, exactly as they
+would talk to the robot. The plant's `--status-file` is the drives' own view (CiA 402 state, applied
+torque, error code, when each left OPERATION ENABLED), so safety is asserted from the drives' side.
+
+Order matters and is kept by pytest (file order): the "nothing on the bus" test runs first, before the
+module's one plant process is started; then probe, a short trial, and the SIGKILL test, which leaves the
+drives in a heartbeat-lost quick stop and so comes last. Inside the VM a `crawlerbench` process spends
+20-60 s importing (hundreds of modules over the VM's shared filesystem, Python ~12x slower), so the
+module's five processes are started together up front and wait, imported, for their command line (see
+WARM_CODE); the plant is shared; waits are generous, and nothing is printed (pytest's capture files
+cannot be truncated on that filesystem): step timings go to <run folder>/bench-timings.txt.
+
+The last test is not marked `vcan`: it checks `--status-file` itself on python-can's in-process virtual
+bus, in the normal suite.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+import pytest
+
+from crawlerbench.trace_check import TracePlan, check_trace
+
+IMPORT_TIMEOUT_S = 300.0  # five processes importing at once inside the VM, with other work on the host
+START_TIMEOUT_S = 120.0  # a command inside the VM until its drives are up (bus, SDO bring-up)
+NODES = (5, 6, 7)
+IMU_NODE = 120
+IMU_ID = 0x180 + IMU_NODE  # the profile's canopen-tpdo IMU frame, DLC 6
+MASTER_HEARTBEAT_ID = 0x700 + 1  # the profile's master_node_id
+PERIOD_S = 0.02  # the profile's 50 Hz
+CONSUMER_TIMEOUT_S = 0.3  # the profile's drive_consumer_timeout_ms
+EMCY_HEARTBEAT_LOST = 0x8130
+# the drives' reaction after the consumer timeout: their 2 ms ticker and the status file's 20 ms sampling,
+# stretched by a 2-vCPU software-emulated VM running three Python processes
+MARGIN_S = 0.4
+
+# A crawlerbench process started "warm": it imports its command's module (the expensive part inside the
+# VM: hundreds of modules over the VM's shared filesystem, 20-60 s each), then waits for its arguments on
+# stdin and runs the command through typer as `crawlerbench <command> ...` would. The module's processes
+# are all started at once, so their imports overlap instead of adding up; each still runs in its own
+# process, with its own bus, and the command starts only when the test says so.
+WARM_CODE = r"""
+import json, sys, time
+from pathlib import Path
+import typer
+module = __import__("crawlerbench.cli." + sys.argv[1], fromlist=["register"])
+app = typer.Typer(name="crawlerbench", no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False)
+@app.callback()
+def _root() -> None:
+    "crawlerbench, one command (the vcan tier's warm start)"
+module.register(app)
+Path(sys.argv[2]).write_text(repr(time.time()))
+line = sys.stdin.readline()
+if not line.strip():
+    sys.exit(0)
+args = json.loads(line)
+sys.argv = ["crawlerbench", *args]
+app(args=args, prog_name="crawlerbench")
+"""
+
+
+def _env() -> dict[str, str]:
+    return dict(os.environ, PYTHONUNBUFFERED="1", MPLBACKEND="Agg", COLUMNS="200")
+
+
+def _timing(name: str, seconds: float | None = None) -> None:
+    """Wall times of the steps, appended where scripts/vcan-vm keeps the run's results (if set). Never
+    printed: inside the VM, pytest's capture files cannot be truncated on the shared filesystem."""
+    where = os.environ.get("CRAWLERBENCH_VCAN_RESULTS")
+    if where:
+        with open(Path(where) / "bench-timings.txt", "a") as f:
+            f.write(name + ("" if seconds is None else f": {seconds:.1f} s") + "\n")
+
+
+class Warm:
+    """One warm ``crawlerbench <command>`` process (see WARM_CODE); output in files under ``folder``."""
+
+    def __init__(self, name: str, command: str, folder: Path):
+        self.name, self.command = name, command
+        self.out, self.err, self.ready = (folder / f"{name}.{x}" for x in ("out", "err", "ready"))
+        self.t_wall = time.time()
+        self.t_go: float | None = None
+        with open(self.out, "w") as out, open(self.err, "w") as err:
+            self.proc = subprocess.Popen([sys.executable, "-c", WARM_CODE, command, str(self.ready)],
+                                         stdin=subprocess.PIPE, stdout=out, stderr=err, env=_env(), text=True)
+
+    def wait_imported(self, timeout_s: float = IMPORT_TIMEOUT_S) -> float:
+        deadline = time.monotonic() + timeout_s
+        while not self.ready.exists():
+            if self.proc.poll() is not None:
+                raise AssertionError(f"{self.name}: exited ({self.proc.returncode}) while importing: {self.stderr()}")
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{self.name}: crawlerbench.cli.{self.command} not imported in {timeout_s:g} s")
+            time.sleep(0.1)
+        return float(self.ready.read_text()) - self.t_wall
+
+    def go(self, *args: str) -> None:
+        assert self.t_go is None, f"{self.name} already started"
+        assert args[0] == self.command
+        self.proc.stdin.write(json.dumps(list(args)) + "\n")  # type: ignore[union-attr]
+        self.proc.stdin.flush()  # type: ignore[union-attr]
+        self.t_go = time.monotonic()
+
+    def wait(self, timeout_s: float) -> int:
+        try:
+            rc = self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise AssertionError(f"{self.name}: still running after {timeout_s:g} s; stderr: {self.stderr()}") from None
+        if self.t_go is not None:
+            _timing(f"{self.name}: command (go to exit, rc {rc})", time.monotonic() - self.t_go)
+        return rc
+
+    def stdout(self) -> str:
+        return self.out.read_text(errors="replace")
+
+    def stderr(self) -> str:
+        return self.err.read_text(errors="replace")
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            with contextlib.suppress(OSError):
+                self.proc.stdin.close()  # type: ignore[union-attr]  # a process never started exits at EOF
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+WARM_COMMANDS = {"run-empty": "run", "plant": "plant", "probe": "probe", "run-trial": "run", "run-kill": "run"}
+
+
+class Pool:
+    """The module's warm processes by name, started on first use (or ahead, with ``start``)."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self.procs: dict[str, Warm] = {}
+        self.t0 = time.monotonic()
+
+    def start(self, *names: str) -> None:
+        for name in names:
+            if name not in self.procs:
+                self.procs[name] = Warm(name, WARM_COMMANDS[name], self.folder)
+
+    def __getitem__(self, name: str) -> Warm:
+        self.start(name)
+        w = self.procs[name]
+        imported = w.wait_imported()
+        if not hasattr(w, "_reported"):
+            w._reported = True  # type: ignore[attr-defined]
+            _timing(f"{name}: import of crawlerbench.cli.{w.command} (started to imported)", imported)
+        return w
+
+    def settle(self) -> None:
+        """Wait until no process is still importing (before a real-time phase: no CPU contention)."""
+        for name in list(self.procs):
+            _ = self[name]
+
+    def close(self) -> None:
+        for w in self.procs.values():
+            w.close()
+
+
+@pytest.fixture(scope="module")
+def pool(vcan_channel, tmp_path_factory):
+    p = Pool(tmp_path_factory.mktemp("procs"))
+    # the run processes import matplotlib: the first builds its font cache, the later two start after it
+    p.start("run-empty", "plant", "probe")
+    _timing(f"---- {time.strftime('%H:%M:%S')} vcan bench tests")
+    try:
+        yield p
+    finally:
+        p.close()
+        _timing("bench module total (first process start to teardown)", time.monotonic() - p.t0)
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _drain(bus: can.BusABC) -> list[can.Message]:
+    out = []
+    while (m := bus.recv(timeout=0.0)) is not None:
+        out.append(m)
+    return out
+
+
+@dataclass
+class Plant:
+    warm: Warm
+    status_path: Path
+
+    @property
+    def proc(self) -> subprocess.Popen:
+        return self.warm.proc
+
+    def status(self) -> dict | None:
+        return _read_json(self.status_path)
+
+    def log(self) -> str:
+        return self.warm.stdout() + self.warm.stderr()
+
+    def wait_status(self, ok, timeout_s: float, what: str, poll_s: float = 0.05) -> dict:
+        deadline = time.monotonic() + timeout_s
+        doc = None
+        while time.monotonic() < deadline:
+            doc = self.status()
+            if doc is not None and ok(doc):
+                return doc
+            if self.proc.poll() is not None:
+                raise AssertionError(f"the plant exited ({self.proc.returncode}) waiting for {what}:\n{self.log()}")
+            time.sleep(poll_s)
+        raise AssertionError(f"plant status: no {what} within {timeout_s:g} s; last status {doc}")
+
+
+def _drives(doc: dict) -> dict[int, dict]:
+    return {d["node_id"]: d for d in doc["drives"]}
+
+
+FONT_CACHE_NOTE = "Matplotlib is building the font cache"  # once per VM run (a fresh MPLCONFIGDIR)
+
+
+def _errors(text: str) -> list[str]:
+    return [ln for ln in text.strip().splitlines() if not ln.startswith(FONT_CACHE_NOTE)]
+
+
+# ---- 1. --plant hw with nothing on the bus (first: before the module's plant exists) ---------------
+
+
+@pytest.mark.vcan
+@pytest.mark.timeout(450)
+def test_run_plant_hw_with_nothing_on_the_bus_fails_without_falling_back(pool, vcan_channel, tmp_path):
+    out = tmp_path / "run"
+    w = pool["run-empty"]
+    pool.start("run-trial", "run-kill")  # matplotlib's font cache exists now
+    with can.Bus(interface="socketcan", channel=vcan_channel) as tap:
+        w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
+             "--setup", "3wd", "--ctrl", "pid", "--duration", "1", "--out", str(out))
+        rc = w.wait(120)
+        time.sleep(0.2)
+        frames = _drain(tap)
+    assert rc == 3, (rc, w.stdout(), w.stderr())
+    err = _errors(w.stderr())
+    assert len(err) == 1, w.stderr()
+    assert err[0].startswith("error: --plant hw: node(s) 5, 6, 7 do not answer on socketcan:vcan0"), err[0]
+    assert "SIMULATED" not in w.stdout() + w.stderr()
+    assert not out.exists(), "no run folder (record, trace) for a trial that never started"
+    # on the wire: only the master's three SDO requests (one per drive); no simulated plant came up
+    assert sorted({m.arbitration_id for m in frames}) == [0x600 + n for n in NODES], frames
+
+
+# ---- the plant process, shared by the tests below ------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def plant(pool, vcan_channel, tmp_path_factory):
+    status_path = tmp_path_factory.mktemp("plant") / "status.json"
+    w = pool["plant"]
+    w.go("plant", "-i", "socketcan", "-c", vcan_channel, "--setup", "3wd", "--scenario", "nom",
+         "--status-file", str(status_path))
+    p = Plant(w, status_path)
+    t0 = time.monotonic()
+    try:
+        p.wait_status(lambda doc: set(_drives(doc)) == set(NODES)
+                      and all(x["nmt_state"] == "PRE-OPERATIONAL" for x in doc["drives"]),
+                      START_TIMEOUT_S, "drives booted")
+        _timing("plant: go until its drives are on the bus", time.monotonic() - t0)
+        yield p
+    finally:
+        if w.proc.poll() is None:
+            w.proc.send_signal(signal.SIGINT)  # Ctrl-C: the plant stops and writes its final status
+            w.wait(30)
+    doc = p.status()
+    assert doc is not None and doc["final"], f"the plant wrote no final status:\n{p.log()}"
+
+
+# ---- 2. probe ------------------------------------------------------------------------------------
+
+
+@pytest.mark.vcan
+@pytest.mark.timeout(450)
+def test_probe_finds_the_plant_processes_drives_and_imu(pool, plant, vcan_channel):
+    w = pool["probe"]
+    w.go("probe", "-i", "socketcan", "-c", vcan_channel, "--json", "--timeout", "2")
+    rc = w.wait(120)
+    assert rc == 0, (w.stdout(), w.stderr(), plant.log())
+    doc = json.loads(w.stdout())
+    kinds = {n["node_id"]: n["kind"] for n in doc["nodes"]}
+    assert {n: kinds.get(n) for n in (*NODES, IMU_NODE)} == {5: "EPOS4", 6: "EPOS4", 7: "EPOS4", 120: "IMU"}, doc
+    assert doc["complete"] and doc["missing"] == []
+    assert all(n["matches"] for n in doc["nodes"] if n["node_id"] in (*NODES, IMU_NODE))
+    assert (doc["bus"]["interface"], doc["bus"]["channel"]) == ("socketcan", vcan_channel)
+
+
+# ---- 3. a short real-time trial against the plant process ----------------------------------------
+
+
+@pytest.mark.vcan
+@pytest.mark.timeout(450)
+def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_path):
+    out = tmp_path / "run"
+    pool.settle()  # nothing importing on the VM's two CPUs during the real-time trial
+    w = pool["run-trial"]
+    w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
+         "--setup", "3wd", "--ctrl", "pid", "--duration", "2", "--out", str(out))
+    rc = w.wait(240)
+    assert rc == 0, (w.stdout(), w.stderr(), plant.log())
+    rec = json.loads((out / "record.json").read_text())
+    assert rec["stop_reason"] == "completed", rec
+    assert (rec["bus"]["interface"], rec["bus"]["channel"]) == ("socketcan", vcan_channel)
+    # the master believed it was hardware (--plant hw, no fallback) and still recorded the truth
+    assert rec["plant"] == "sim"
+    assert "report themselves as SIMULATED" in w.stdout()
+    assert "sim_final" not in rec, "no in-process plant: the drives were in the other process"
+    # the master's safe stop: every drive confirmed disabled by its statusword
+    stop = rec["safe_stop"]
+    assert stop["problems"] == [], stop
+    assert set(stop["confirmed"].values()) == {True} and len(stop["confirmed"]) == 3, stop
+    assert set(stop["final_state"].values()) == {"switch on disabled"}, stop
+    assert rec["cycles"] >= 0.75 * 2 / PERIOD_S, rec["cycles"]
+    loop = rec["loop"]
+    _timing(f"  loop: {rec['cycles']} cycles, lateness p50 {loop.get('lateness_p50_ms')} ms p99 "
+            f"{loop.get('lateness_p99_ms')} ms max {loop.get('lateness_max_ms')} ms, overruns "
+            f"{loop.get('overruns')}, scheduler {loop.get('scheduler')}")
+    # ... and the drives' own view agrees: disabled, no torque, NMT pre-operational
+    doc = plant.wait_status(lambda doc: all(x["state"] == "SWITCH_ON_DISABLED" and x["nmt_state"] == "PRE-OPERATIONAL"
+                                            for x in doc["drives"]), 10.0, "drives disabled after the trial")
+    for x in doc["drives"]:
+        assert x["applied_torque_nm"] == 0.0 and x["enabled_at"] is not None, x
+        assert x["left_enabled_at"] is not None and x["error_code"] == 0, x
+
+    # the trace: candump text that can.LogReader reads, conforming frame by frame
+    trace = out / "trace.log"
+    with can.LogReader(str(trace)) as reader:
+        frames = list(reader)
+    lines = trace.read_text().splitlines()
+    assert len(frames) == len(lines) > 0
+    assert all(m.channel == vcan_channel for m in frames)
+    plan = TracePlan(
+        node_ids=NODES, sync_period_s=PERIOD_S, imu_id=IMU_ID, imu_dlc=6,
+        sync_tolerance=0.15,  # the mean over bring-up (paced cycles), the trial and the safe stop, in the VM
+        reorder_tolerance_s=PERIOD_S / 2,  # sent frames are stamped by the master after send(): VM jitter
+        extra_ids=frozenset({MASTER_HEARTBEAT_ID, 0x700 + IMU_NODE, 0x080 + IMU_NODE}),
+    )
+    violations = check_trace(frames, plan)
+    assert violations == [], violations
+    syncs = [m.timestamp for m in frames if m.arbitration_id == 0x080]
+    mean_ms = 1e3 * (syncs[-1] - syncs[0]) / (len(syncs) - 1)
+    gaps = [b - a for a, b in itertools.pairwise(sorted(syncs))]
+    _timing(f"  trace: {len(frames)} frames, {len(syncs)} SYNC, mean SYNC period {mean_ms:.2f} ms "
+            f"(min {1e3 * min(gaps):.2f}, max {1e3 * max(gaps):.2f})")
+    counts = {cob: sum(1 for m in frames if m.arbitration_id == cob)
+              for n in NODES for cob in (0x180 + n, 0x280 + n, 0x200 + n)}
+    for n in NODES:  # every SYNC answered by both TPDOs of each drive (a few lost at the edges at most)
+        assert abs(counts[0x180 + n] - counts[0x280 + n]) <= 1, (n, counts)
+        assert min(counts[0x180 + n], counts[0x280 + n], counts[0x200 + n]) >= 0.8 * len(syncs), (n, counts, len(syncs))
+
+
+# ---- 4. SIGKILL the master mid-trial: the drives stop on their own -------------------------------
+
+
+@pytest.mark.vcan
+@pytest.mark.timeout(450)
+def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plant, vcan_channel, tmp_path):
+    out = tmp_path / "run"
+    pool.settle()
+    w = pool["run-kill"]
+    watch = [{"can_id": MASTER_HEARTBEAT_ID, "can_mask": 0x7FF, "extended": False}] + [
+        {"can_id": 0x080 + n, "can_mask": 0x7FF, "extended": False} for n in NODES
+    ]
+    with can.Bus(interface="socketcan", channel=vcan_channel, can_filters=watch) as tap:
+        t0 = time.monotonic()
+        w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
+             "--setup", "3wd", "--ctrl", "pid", "--duration", "60", "--out", str(out))
+        plant.wait_status(
+            lambda doc: all(x["state"] == "OPERATION_ENABLED" for x in doc["drives"])
+            and any(abs(x["applied_torque_nm"]) > 0.1 for x in doc["drives"]),
+            START_TIMEOUT_S, "drives enabled with torque", poll_s=0.1)
+        _timing("run-kill: go until torque flows", time.monotonic() - t0)
+        assert w.proc.poll() is None, f"the master ended before the kill: {w.stderr()}"
+        time.sleep(1.5)  # mid-trial, and signals.csv has been flushed once
+        assert w.proc.poll() is None, f"the master ended before the kill: {w.stderr()}"
+        t_kill = time.time()
+        w.proc.send_signal(signal.SIGKILL)
+        rc = w.wait(30)
+        assert rc == -signal.SIGKILL
+        doc = plant.wait_status(
+            lambda doc: all(x["state"] != "OPERATION_ENABLED" and x["applied_torque_nm"] == 0.0
+                            for x in doc["drives"]),
+            5.0, "drives stopped after the kill", poll_s=0.02)
+        time.sleep(0.2)
+        frames = _drain(tap)
+
+    # the drives' own state: quick stop (0x6007 = 3) for a lost heartbeat, no torque, in time
+    for x in doc["drives"]:
+        assert x["state"] in ("QUICK_STOP_ACTIVE", "SWITCH_ON_DISABLED"), x
+        assert x["error_code"] == EMCY_HEARTBEAT_LOST, x
+        assert x["applied_torque_nm"] == 0.0 and x["nmt_state"] == "OPERATIONAL", x
+        after_kill = x["left_enabled_at"] - t_kill
+        _timing(f"  node {x['node_id']}: left OPERATION ENABLED {after_kill * 1e3:.0f} ms after SIGKILL "
+                f"(status file), now {x['state']}")
+        # not before the kill, and within the timeout (+ margin) of it: the master's last heartbeat preceded it
+        assert 0.0 < after_kill <= CONSUMER_TIMEOUT_S + MARGIN_S, x
+
+    # on the wire (kernel timestamps): the master's heartbeat stopped at the kill, and each drive's EMCY
+    # 0x8130 came one consumer timeout after the last heartbeat it saw
+    beats = [m.timestamp for m in frames if m.arbitration_id == MASTER_HEARTBEAT_ID]
+    assert beats and beats[-1] <= t_kill + 0.02, (beats[-3:], t_kill)
+    gaps = [b - a for a, b in itertools.pairwise(beats)]
+    assert max(gaps) < CONSUMER_TIMEOUT_S, "the master's heartbeat lapsed before the kill"
+    _timing(f"  master heartbeat: last {1e3 * (t_kill - beats[-1]):.0f} ms before SIGKILL, "
+            f"max gap {1e3 * max(gaps):.0f} ms")
+    for n in NODES:
+        emcy = [m for m in frames if m.arbitration_id == 0x080 + n and m.timestamp > t_kill]
+        assert len(emcy) == 1 and int.from_bytes(emcy[0].data[:2], "little") == EMCY_HEARTBEAT_LOST, emcy
+        delay = emcy[0].timestamp - beats[-1]
+        _timing(f"  node {n}: EMCY 0x8130 {delay * 1e3:.0f} ms after the master's last heartbeat")
+        assert CONSUMER_TIMEOUT_S <= delay <= CONSUMER_TIMEOUT_S + MARGIN_S, (n, delay)
+
+    # a killed run keeps its signals up to its last flush
+    rows = (out / "signals.csv").read_text().splitlines()
+    assert len(rows) >= 2, rows[:3]
+
+
+# ---- --status-file itself, in the normal suite (python-can's in-process virtual bus) -------------
+
+
+@pytest.mark.timeout(60)
+def test_plant_status_file_reports_the_drives_own_heartbeat_stop(cli, profile, tmp_path):
+    """A master brings the drives up, streams torque, then falls silent: the status file shows each drive
+    enabled, then leaving OPERATION ENABLED one consumer timeout later with EMCY code 0x8130 and no torque."""
+    import uuid
+
+    from crawlerbench.bus.network import BenchNetwork
+    from crawlerbench.devices.bench import Bench
+
+    ch = f"cb-status-{uuid.uuid4().hex[:10]}"
+    status_path = tmp_path / "status.json"
+    result: dict = {}
+    thread = threading.Thread(target=lambda: result.update(out=cli(
+        "plant", "-i", "virtual", "-c", ch, "--setup", "3wd", "--scenario", "nom", "--duration", "4",
+        "--status-file", str(status_path))))
+    thread.start()
+    try:
+        deadline = time.monotonic() + 10
+        while _read_json(status_path) is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        net = BenchNetwork(can.Bus(interface="virtual", channel=ch, receive_own_messages=False))
+        net.NOTIFIER_CYCLE = 0.1
+        net.connect()
+        try:
+            bench = Bench(net, profile, "3wd")
+            bench.bring_up(timeout_s=3.0)
+            for _ in range(10):
+                bench._paced_cycle([10.0, 10.0, 10.0])
+            t_silent = time.time()
+            time.sleep(CONSUMER_TIMEOUT_S + 0.3)
+            bench.close()
+        finally:
+            net.disconnect()
+    finally:
+        thread.join(timeout=20)
+    code, _out, err = result["out"]
+    assert code == 0, err
+    doc = _read_json(status_path)
+    assert doc is not None and doc["final"] and doc["pid"] == os.getpid()
+    assert doc["syncs"] >= 10
+    for x in doc["drives"]:
+        assert x["state"] in ("QUICK_STOP_ACTIVE", "SWITCH_ON_DISABLED") and x["applied_torque_nm"] == 0.0, x
+        assert x["error_code"] == EMCY_HEARTBEAT_LOST, x
+        assert x["enabled_at"] < t_silent < x["left_enabled_at"] <= t_silent + CONSUMER_TIMEOUT_S + 0.2, x
