@@ -40,7 +40,7 @@ class DriveScaling:
             return 0
         clamped_nm = max(-self.limit_nm, min(self.limit_nm, torque_nm))
         permille = round(clamped_nm / self.nm_per_permille)
-        limit_permille = math.floor(self.limit_nm / self.nm_per_permille + 1e-9)  # never round past the limit
+        limit_permille = math.floor(self.limit_nm / self.nm_per_permille + 1e-6)  # never round past the limit
         permille = max(-limit_permille, min(limit_permille, permille))
         return max(-TORQUE_LIMIT_PERMILLE, min(TORQUE_LIMIT_PERMILLE, permille))
 

@@ -111,7 +111,7 @@ can:
     vendor_id: {value: 0x000000FB, source: "datasheet: maxon vendor ID 0x1018:01"}
     product_code: {value: 0x65520000, source: "datasheet: EPOS4 50/15 0x1018:02"}
     revision: {value: null, source: "convention: any firmware revision is accepted"}
-    motor_rated_torque_unm: {value: 85000, source: "estimate: 42 Nm continuous (paper) / (353*1.4) = 0.0850 Nm; 2000 per mille then equals 84 Nm"}
+    motor_rated_torque_unm: {value: 85000, source: "estimate: 42 Nm continuous (paper) / (353*1.4) = 0.0850 Nm; 2000 per mille is then 84.01 Nm, so the 84 Nm limit goes out as 1999"}
     nominal_current_ma: {value: 3000, source: "estimate: maxon EC motor of this size"}
     torque_constant_unm_per_a: {value: 28300, source: "estimate: rated torque / nominal current"}
     encoder_increments_per_rev: {value: 4096, source: "guess: 1024-count encoder, quadrature; read 0x3000:05 on the drive"}

@@ -201,7 +201,9 @@ class StepRunner:
         if self.no_input:
             for step, entry in todo:
                 self._default(step, entry)
-                self.say(f"[steps] {step.id}: {entry['answer']!r} ({entry['source']}, --no-input)")
+            carried = [e["id"] for e in entries if e["source"] == "carried"]
+            self.say(f"[steps] {when} (--no-input): " + ", ".join(f"{s.id}={e['answer']!r}" for s, e in todo)
+                     + (f"; unchanged: {', '.join(carried)}" if carried else ""))
             return entries
         assert self.prompter is not None
         if self._pause:

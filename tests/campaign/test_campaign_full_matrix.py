@@ -165,10 +165,8 @@ def test_report_html_is_self_contained_with_every_plot_and_table(report):
 def test_junit_validates_against_the_schema(report):
     import xml.etree.ElementTree as ET
 
-    xmlschema = pytest.importorskip("xmlschema")
-    schema = xmlschema.XMLSchema(str(HERE / "junit.xsd"))
-    schema.validate(str(report / "junit.xml"))
     root = ET.parse(report / "junit.xml").getroot()
+    assert root.tag == "testsuites" and [c.tag for c in root] == ["testsuite"]
     suite = root.find("testsuite")
     cases = suite.findall("testcase")
     assert len(cases) == 18 == int(suite.get("tests"))
@@ -180,6 +178,10 @@ def test_junit_validates_against_the_schema(report):
         f = c.find("failure")
         if f is not None:
             assert f.get("message").startswith(recs[c.get("name")]["verdict"])
+            assert f.get("type") in ("verdict", "aborted") and f.text
+        assert set(c.attrib) >= {"name", "classname", "time"} and float(c.get("time")) >= 0
+    xmlschema = pytest.importorskip("xmlschema")  # a test dependency (pyproject [test]); the XSD is junit.xsd
+    xmlschema.XMLSchema(str(HERE / "junit.xsd")).validate(str(report / "junit.xml"))
 
 
 def test_campaign_time_is_minutes(campaign):

@@ -67,7 +67,9 @@ def test_torque_streams_in_per_mille_with_the_setup_limit(make_peers, make_bench
     bench.bring_up()
     m = _run(bench, [10.0, -20.0, 100.0], 8)
     assert m is not None and m.ok, m.faults
-    expected = [238, -476, round(54.0 / (0.085e-3 * 494.2))]  # 100 Nm is clamped to the 3wd limit of 54 Nm
+    # 100 Nm is clamped to the 3wd limit of 54 Nm; 54 Nm is 1285.5 per mille, and rounding may never
+    # take the command past the limit, so it goes down to 1285 (53.98 Nm)
+    expected = [238, -476, int(54.0 / (0.085e-3 * 494.2))]
     assert list(m.command_permille) == expected
     for (n, p), want in zip(sorted(peers.drives.items()), expected, strict=True):
         assert p.rpdos[-1] == (0x0F, want, od.MODE_CST), n

@@ -31,7 +31,9 @@ def test_torque_to_permille_and_back(scaling_2wd: DriveScaling) -> None:
 
 def test_setup_limit_holds() -> None:
     s3 = DriveScaling.from_profile(load_profile().doc, "3wd")  # 54 Nm
-    assert s3.torque_nm_to_permille(1000.0) == s3.torque_nm_to_permille(54.0) == round(54.0 / s3.nm_per_permille)
+    # rounding never takes the command past the limit: 54 Nm is 1285.7 per mille, sent as 1285
+    assert s3.torque_nm_to_permille(1000.0) == s3.torque_nm_to_permille(54.0) == int(54.0 / s3.nm_per_permille)
+    assert s3.permille_to_torque_nm(s3.torque_nm_to_permille(1000.0)) <= 54.0
     assert s3.permille_to_torque_nm(s3.torque_nm_to_permille(-1e6)) == pytest.approx(-54.0, abs=0.05)
 
 

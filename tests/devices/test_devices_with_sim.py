@@ -30,7 +30,8 @@ def test_bench_brings_up_streams_and_stops_the_simulated_drives() -> None:
                 m = bench.cycle([84.0, 84.0, 84.0])
                 time.sleep(bench.period_s)
             assert m is not None and m.ok, m.faults
-            assert list(m.command_permille) == [2000, 0, 2000]  # 84 Nm = 2000 ‰; drivetrain 2 undriven
+            # 84 Nm is 1999.7 ‰, sent as 1999 so the limit is never exceeded; drivetrain 2 undriven
+            assert list(m.command_permille) == [1999, 0, 1999]
             assert m.torque_nm[0] == pytest.approx(84.0, abs=0.1) and m.torque_nm[1] == 0.0
             assert not m.imu_stale
             report = bench.safe_stop()

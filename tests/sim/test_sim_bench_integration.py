@@ -53,8 +53,9 @@ def test_bench_brings_up_simulated_drives_streams_torque_and_stops_them(profile)
 def test_lock_step_run_matches_model_only_simulation(profile):
     """Open-loop 54 Nm on s1: the bench run through the wire vs trial.simulate, same scenario and seed.
 
-    The wire quantises the torque to 1 ‰ of 0x6076 (54 Nm → 1286 ‰ = 54.021 Nm). Tolerances: against the model
-    run at that quantised torque the trajectories agree to 1e-6 rad and 1e-6 rad/s (same code path, same steps);
+    The wire quantises the torque to 1 ‰ of 0x6076, never past the limit (54 Nm → 1285 ‰ = 53.97 Nm).
+    Tolerances: against the model run at that quantised torque the trajectories agree to 1e-6 rad and
+    1e-6 rad/s (same code path, same steps);
     against the model at the nominal 54 Nm they differ by no more than 1.2 x the difference the quantisation
     itself makes in the model (about 0.15 % of the distance here, since only the torque above gravity moves it).
     """
@@ -77,7 +78,9 @@ def test_lock_step_run_matches_model_only_simulation(profile):
         plant.stop()
     rows = plant.trace
     r0 = next(i for i, r in enumerate(rows) if any(r.torque_nm))
-    assert all(r.torque_nm == pytest.approx((54.021,) * 3, abs=0.001) for r in rows[r0 : r0 + n])
+    wire_nm = rows[r0].torque_nm[0]
+    assert 53.9 < wire_nm <= 54.0
+    assert all(r.torque_nm == pytest.approx((wire_nm,) * 3, abs=1e-9) for r in rows[r0 : r0 + n])
     theta_start = rows[r0 - 1].theta_rad
     assert theta_start == pytest.approx(scenario.start_angle_rad, abs=1e-6)  # at rest until torque flows
     bench_theta = np.array([rows[r0 - 1 + k].theta_rad for k in range(n)])
@@ -85,7 +88,7 @@ def test_lock_step_run_matches_model_only_simulation(profile):
     applied_nm = rows[r0].torque_nm[0]
 
     def model(torque_nm: float) -> tuple[np.ndarray, np.ndarray]:
-        # the wire's 54.021 Nm lies above the 3wd limit of 54 Nm: a limiter that lets it through
+        # a limiter that never binds, so the model sees exactly the requested torque
         ctrl = OpenLoop(torque_nm, TorqueLimiter(torque_nm + 1.0, np.ones(3, dtype=bool)))
         sim = simulate(profile, "3wd", scenario, ctrl, duration_s=n / 50.0, seed=7)
         return sim.crawler_angle_rad[:, 0], sim.crawler_rate_rad_s[:, 0]

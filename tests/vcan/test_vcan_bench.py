@@ -182,8 +182,7 @@ class Pool:
 @pytest.fixture(scope="module")
 def pool(vcan_channel, tmp_path_factory):
     p = Pool(tmp_path_factory.mktemp("procs"))
-    # the run processes import matplotlib: the first builds its font cache, the later two start after it
-    p.start("run-empty", "plant", "probe")
+    p.start(*WARM_COMMANDS)  # all at once: their imports overlap (the first test runs as soon as its is done)
     _timing(f"---- {time.strftime('%H:%M:%S')} vcan bench tests")
     try:
         yield p
@@ -221,7 +220,7 @@ class Plant:
     def log(self) -> str:
         return self.warm.stdout() + self.warm.stderr()
 
-    def wait_status(self, ok, timeout_s: float, what: str, poll_s: float = 0.05) -> dict:
+    def wait_status(self, ok, timeout_s: float, what: str, poll_s: float = 0.05, master: Warm | None = None) -> dict:
         deadline = time.monotonic() + timeout_s
         doc = None
         while time.monotonic() < deadline:
@@ -230,6 +229,9 @@ class Plant:
                 return doc
             if self.proc.poll() is not None:
                 raise AssertionError(f"the plant exited ({self.proc.returncode}) waiting for {what}:\n{self.log()}")
+            if master is not None and master.proc.poll() is not None:
+                raise AssertionError(f"the master exited ({master.proc.returncode}) waiting for {what}: "
+                                     f"{master.stdout()} {master.stderr()}")
             time.sleep(poll_s)
         raise AssertionError(f"plant status: no {what} within {timeout_s:g} s; last status {doc}")
 
@@ -252,8 +254,7 @@ def _errors(text: str) -> list[str]:
 @pytest.mark.timeout(450)
 def test_run_plant_hw_with_nothing_on_the_bus_fails_without_falling_back(pool, vcan_channel, tmp_path):
     out = tmp_path / "run"
-    w = pool["run-empty"]
-    pool.start("run-trial", "run-kill")  # matplotlib's font cache exists now
+    w = pool["run-empty"]  # the others may still be importing: no timing matters in this test
     with can.Bus(interface="socketcan", channel=vcan_channel) as tap:
         w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
              "--setup", "3wd", "--ctrl", "pid", "--duration", "1", "--out", str(out))
@@ -277,7 +278,10 @@ def test_run_plant_hw_with_nothing_on_the_bus_fails_without_falling_back(pool, v
 def plant(pool, vcan_channel, tmp_path_factory):
     status_path = tmp_path_factory.mktemp("plant") / "status.json"
     w = pool["plant"]
-    w.go("plant", "-i", "socketcan", "-c", vcan_channel, "--setup", "3wd", "--scenario", "nom",
+    # lock-step (--fast): the plant's clock advances one period per SYNC of the (real-time) master, and its
+    # wall-clock duties (heartbeats, the heartbeat consumer) run as always. A free-running real-time plant
+    # needs more CPU than the emulated VM has (it ran at ~45 % of real time there, too late to answer SDO).
+    w.go("plant", "-i", "socketcan", "-c", vcan_channel, "--setup", "3wd", "--scenario", "nom", "--fast",
          "--status-file", str(status_path))
     p = Plant(w, status_path)
     t0 = time.monotonic()
@@ -301,6 +305,7 @@ def plant(pool, vcan_channel, tmp_path_factory):
 @pytest.mark.vcan
 @pytest.mark.timeout(450)
 def test_probe_finds_the_plant_processes_drives_and_imu(pool, plant, vcan_channel):
+    pool.settle()  # no process importing on the VM's two CPUs: the probe's identity reads wait 0.2 s at most
     w = pool["probe"]
     w.go("probe", "-i", "socketcan", "-c", vcan_channel, "--json", "--timeout", "2")
     rc = w.wait(120)
@@ -396,7 +401,7 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
         plant.wait_status(
             lambda doc: all(x["state"] == "OPERATION_ENABLED" for x in doc["drives"])
             and any(abs(x["applied_torque_nm"]) > 0.1 for x in doc["drives"]),
-            START_TIMEOUT_S, "drives enabled with torque", poll_s=0.1)
+            START_TIMEOUT_S, "drives enabled with torque", poll_s=0.1, master=w)
         _timing("run-kill: go until torque flows", time.monotonic() - t0)
         assert w.proc.poll() is None, f"the master ended before the kill: {w.stderr()}"
         time.sleep(1.5)  # mid-trial, and signals.csv has been flushed once
