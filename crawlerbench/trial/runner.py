@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 
 from ..bus import BusSettings
+from ..bus.load import MAX_LOAD, bus_load, max_rate_hz
 from ..bus.open import BusOpenError, open_bus
 from ..config import load_profile, load_scenario
 from ..config.profile import Profile
@@ -153,6 +154,12 @@ def run_trial(opts: RunOptions) -> TrialResult:
         cycle_ms_for(rate_hz)
     except ValueError as exc:
         raise TrialError(f"--rate: {exc}") from None
+    bitrate = (opts.bus.bitrate if opts.bus and opts.bus.bitrate else None) or profile.can.bitrate.value
+    load = bus_load(rate_hz, bitrate, profile.sensors.imu_rate_hz.value)
+    if load > MAX_LOAD:
+        raise TrialError(
+            f"--rate: {rate_hz:g} Hz needs {load:.0%} of a {bitrate / 1e6:g} Mbit/s bus (worst case); expected a "
+            f"rate up to {max_rate_hz(bitrate, profile.sensors.imu_rate_hz.value):.0f} Hz (bus load <= {MAX_LOAD:.0%})")
     duration_s = float(opts.duration_s if opts.duration_s is not None else scenario.duration_s)
     if not duration_s > 0:
         raise TrialError(f"--duration: expected a positive number of seconds, found {duration_s:g}")
@@ -223,7 +230,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
         "surface_case": scenario.surface_case,
         "plant": plant_kind, "bus": {"interface": master_bus.interface, "channel": master_bus.channel,
                                      "bitrate": master_bus.bitrate},
-        "rate_hz": rate_hz, "duration_s": duration_s, "fast": opts.fast, "seed": opts.seed,
+        "rate_hz": rate_hz, "bus_load_worst": round(load, 3), "duration_s": duration_s, "fast": opts.fast,
+        "seed": opts.seed,
         "started_at": started_at, "operator": opts.operator, "station": opts.station,
         "software": software_info(),
         "profile": {"name": profile.name, "path": prof_l.path, "sha256": prof_l.sha256},

@@ -365,8 +365,10 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     plan = TracePlan(
         node_ids=NODES, sync_period_s=PERIOD_S, imu_id=IMU_ID, imu_dlc=6,
         sync_tolerance=0.15,  # the mean over bring-up (paced cycles), the trial and the safe stop, in the VM
-        reorder_tolerance_s=PERIOD_S / 2,  # sent frames are stamped by the master after send(): VM jitter
-        extra_ids=frozenset({MASTER_HEARTBEAT_ID, 0x700 + IMU_NODE, 0x080 + IMU_NODE}),
+        # the master stamps the frames it sends with time.time() after send(), the kernel stamps received ones:
+        # a master thread held up between the two (GIL, a busy emulated vCPU) shows as a step back in time
+        reorder_tolerance_s=PERIOD_S,
+        extra_ids=frozenset({MASTER_HEARTBEAT_ID, *(cob + IMU_NODE for cob in (0x080, 0x580, 0x600, 0x700))}),
     )
     violations = check_trace(frames, plan)
     assert violations == [], violations
