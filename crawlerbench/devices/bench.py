@@ -252,14 +252,20 @@ class Bench:
         self.cycle_index += 1
 
     def wait_responses(self, timeout_s: float) -> bool:
-        """Lock-step: wait until every drive answered the last SYNC with TPDO1; False on timeout."""
+        """Lock-step: wait until every drive answered the last SYNC with TPDO1 and TPDO2; False on timeout."""
         deadline = self._clock() + timeout_s
-        while any(d.tpdo1_count == self._marks[i] or d.tpdo2_count == self._marks2[i]
-                  for i, d in enumerate(self.drives)):
-            if self._clock() > deadline:
+        while True:
+            for d in self.drives:
+                d.rx_event.clear()
+            if not any(d.tpdo1_count == self._marks[i] or d.tpdo2_count == self._marks2[i]
+                       for i, d in enumerate(self.drives)):
+                return True
+            left = deadline - self._clock()
+            if left <= 0:
                 return False
-            time.sleep(0.0002)
-        return True
+            waiting = next(d for i, d in enumerate(self.drives)
+                           if d.tpdo1_count == self._marks[i] or d.tpdo2_count == self._marks2[i])
+            waiting.rx_event.wait(left)
 
     def read(self) -> BenchMeasurement:
         """Latest TPDO and IMU values and every watchdog verdict; sends nothing. Call once per period."""

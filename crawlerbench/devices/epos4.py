@@ -10,6 +10,7 @@ are stored as one tuple each, with the reception time. The caller sends SYNC (se
 from __future__ import annotations
 
 import struct
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -130,6 +131,7 @@ class Epos4Drive:
         self._t1: tuple[int, int, int, float] | None = None
         self._t2: tuple[int, int, float] | None = None
         self._rx1_count = 0
+        self.rx_event = threading.Event()  # set on every TPDO: lock-step waits without polling
         self._rx2_count = 0
         self._seen_rx1 = 0
         self.missed_cycles = 0
@@ -231,12 +233,14 @@ class Epos4Drive:
             sw, mode, torque = _TPDO1.unpack_from(data, 0)
             self._t1 = (sw, mode, torque, self._clock())
             self._rx1_count += 1
+            self.rx_event.set()
 
     def _on_tpdo2(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if len(data) >= _TPDO2.size:
             pos, vel = _TPDO2.unpack_from(data, 0)
             self._t2 = (pos, vel, self._clock())
             self._rx2_count += 1
+            self.rx_event.set()
 
     # ---- cycle path ---------------------------------------------------------------------------
     @property
