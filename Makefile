@@ -14,8 +14,9 @@ $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
+# a 20 s trial on the simulated plant (never hardware: --plant sim), live view on a terminal
 run: $(STAMP)
-	$(VENV)/bin/crawlerbench sim --setup 3wd --ctrl open-loop --scenario nom
+	$(VENV)/bin/crawlerbench run --plant sim --setup 3wd --ctrl slip --scenario nom
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawlerbench tests benchmarks
@@ -30,6 +31,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_model.py
+	$(PY) benchmarks/bench_loop.py
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache
