@@ -42,6 +42,10 @@ def plant_command(
         "scenario faults: at, until, by, node, share, delay_ms, code). Repeatable."
     ),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many seconds (default: Ctrl-C)."),
+    tick_ms: float = typer.Option(
+        2.0, "--tick-ms", help="Period of the drives' wall-clock duties (heartbeat producer and consumer, "
+        "event TPDOs), 0.5..20 ms; longer spares a slow machine's CPU."
+    ),
     status_file: Path | None = typer.Option(
         None, "--status-file", help="Keep the drives' own state as JSON in this file (rewritten on every state "
         "change, each second and at exit), for scripts and tests in another process."
@@ -51,6 +55,8 @@ def plant_command(
     check_setup(setup)
     if duration is not None and not duration > 0:
         raise UserError(f"--duration: expected seconds > 0, found {duration:g}")
+    if not 0.5 <= tick_ms <= 20:
+        raise UserError(f"--tick-ms: expected milliseconds in 0.5..20, found {tick_ms:g}")
     try:
         faults = [parse_fault_option(text) for text in fault]
     except ValueError as exc:
@@ -66,7 +72,7 @@ def plant_command(
             raise UserError(
                 f"{settings.describe()}: node(s) {', '.join(map(str, taken))} already answer: refusing to "
                 "impersonate devices that are on the bus", EXIT_FAIL)
-        plant = SimulatedPlant(prof, setup, scen, bus, fast=fast, seed=seed, faults=faults)
+        plant = SimulatedPlant(prof, setup, scen, bus, fast=fast, seed=seed, faults=faults, tick_s=tick_ms / 1000.0)
     except ValueError as exc:
         bus.shutdown()
         raise UserError(str(exc)) from None

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+import shutil
 import signal
 import threading
 import time
@@ -221,6 +222,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
 
     # 3. where the results go (created only now that the inputs are valid)
     out_dir = Path(opts.out) if opts.out else default_run_dir(opts.runs_root, opts.setup, opts.ctrl, scenario.name)
+    created_out_dir = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
     trace_file = out_dir / f"trace{opts.trace_suffix}"
     started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
@@ -247,6 +249,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
     recorder: SignalRecorder | None = None
     exit_code = 0
     previous_handlers: dict[int, object] = {}
+    refused = False
     try:
         if sim_plant is not None:
             sim_plant.start()
@@ -285,6 +288,12 @@ def run_trial(opts: RunOptions) -> TrialResult:
         record["stop_reason"] = "bring_up_failed"
         record["stop_detail"] = str(exc)
         exit_code = 1
+    except KeyboardInterrupt:  # Ctrl-C before the loop's own handler took over (during bring-up)
+        record["stop_reason"], record["stop_detail"] = INTERRUPTED, "Ctrl-C during bring-up"
+        exit_code = 130
+    except TrialError:  # refused before anything was enabled: leave no half-made run folder behind
+        refused = True
+        raise
     finally:
         if opts.realtime:
             restore_normal()
@@ -300,6 +309,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
             sim_plant.stop()
         if recorder is not None:
             record["signals_lost"] = recorder.close()
+        if refused and created_out_dir:
+            shutil.rmtree(out_dir, ignore_errors=True)
 
     record["finished_at"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     if opts.steps is not None:  # after the safe stop; never raises, so the record is always written
