@@ -42,7 +42,22 @@ NODES = (5, 6, 7)
 IMU_NODE = 120
 IMU_ID = 0x180 + IMU_NODE  # the profile's canopen-tpdo IMU frame, DLC 6
 MASTER_HEARTBEAT_ID = 0x700 + 1  # the profile's master_node_id
-PERIOD_S = 0.02  # the profile's 50 Hz
+
+
+def _rate_hz() -> int:
+    """The trials' loop rate: the profile's 50 Hz on a real kernel's vcan0; 20 Hz inside scripts/vcan-vm's
+    software-emulated VM (its guest-boot-s marker), where the plant process cannot keep up with 50 Hz
+    (measured: it fell 1.8 s behind the master within 5 s, and the master saw the drives' heartbeats lost).
+    CRAWLERBENCH_VCAN_RATE_HZ overrides."""
+    if os.environ.get("CRAWLERBENCH_VCAN_RATE_HZ"):
+        return int(os.environ["CRAWLERBENCH_VCAN_RATE_HZ"])
+    results = os.environ.get("CRAWLERBENCH_VCAN_RESULTS")
+    return 20 if results and (Path(results) / "guest-boot-s").exists() else 50
+
+
+RATE_HZ = _rate_hz()
+PERIOD_S = 1.0 / RATE_HZ
+PLANT_TICK_MS = "10"  # the drives' wall-clock duties every 10 ms, not 2: CPU for the VM; ample for 100 ms heartbeats
 CONSUMER_TIMEOUT_S = 0.3  # the profile's drive_consumer_timeout_ms
 EMCY_HEARTBEAT_LOST = 0x8130
 # the drives' reaction after the consumer timeout: their 2 ms ticker and the status file's 20 ms sampling,
@@ -282,7 +297,7 @@ def plant(pool, vcan_channel, tmp_path_factory):
     # wall-clock duties (heartbeats, the heartbeat consumer) run as always. A free-running real-time plant
     # needs more CPU than the emulated VM has (it ran at ~45 % of real time there, too late to answer SDO).
     w.go("plant", "-i", "socketcan", "-c", vcan_channel, "--setup", "3wd", "--scenario", "nom", "--fast",
-         "--status-file", str(status_path))
+         "--tick-ms", PLANT_TICK_MS, "--status-file", str(status_path))
     p = Plant(w, status_path)
     t0 = time.monotonic()
     try:
@@ -328,7 +343,7 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     pool.settle()  # nothing importing on the VM's two CPUs during the real-time trial
     w = pool["run-trial"]
     w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
-         "--setup", "3wd", "--ctrl", "pid", "--duration", "2", "--out", str(out))
+         "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), "--duration", "2", "--out", str(out))
     rc = w.wait(240)
     assert rc == 0, (w.stdout(), w.stderr(), plant.log())
     rec = json.loads((out / "record.json").read_text())
@@ -343,9 +358,9 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     assert stop["problems"] == [], stop
     assert set(stop["confirmed"].values()) == {True} and len(stop["confirmed"]) == 3, stop
     assert set(stop["final_state"].values()) == {"switch on disabled"}, stop
-    assert rec["cycles"] >= 0.75 * 2 / PERIOD_S, rec["cycles"]
+    assert rec["rate_hz"] == RATE_HZ and rec["cycles"] >= 0.75 * 2 * RATE_HZ, (rec["rate_hz"], rec["cycles"])
     loop = rec["loop"]
-    _timing(f"  loop: {rec['cycles']} cycles, lateness p50 {loop.get('lateness_p50_ms')} ms p99 "
+    _timing(f"  loop at {RATE_HZ} Hz: {rec['cycles']} cycles, lateness p50 {loop.get('lateness_p50_ms')} ms p99 "
             f"{loop.get('lateness_p99_ms')} ms max {loop.get('lateness_max_ms')} ms, overruns "
             f"{loop.get('overruns')}, scheduler {loop.get('scheduler')}")
     # ... and the drives' own view agrees: disabled, no torque, NMT pre-operational
@@ -399,7 +414,7 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
     with can.Bus(interface="socketcan", channel=vcan_channel, can_filters=watch) as tap:
         t0 = time.monotonic()
         w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
-             "--setup", "3wd", "--ctrl", "pid", "--duration", "60", "--out", str(out))
+             "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), "--duration", "60", "--out", str(out))
         plant.wait_status(
             lambda doc: all(x["state"] == "OPERATION_ENABLED" for x in doc["drives"])
             and any(abs(x["applied_torque_nm"]) > 0.1 for x in doc["drives"]),
@@ -466,7 +481,7 @@ def test_plant_status_file_reports_the_drives_own_heartbeat_stop(cli, profile, t
     status_path = tmp_path / "status.json"
     result: dict = {}
     thread = threading.Thread(target=lambda: result.update(out=cli(
-        "plant", "-i", "virtual", "-c", ch, "--setup", "3wd", "--scenario", "nom", "--duration", "4",
+        "plant", "-i", "virtual", "-c", ch, "--setup", "3wd", "--scenario", "nom", "--duration", "4", "--tick-ms", "5",
         "--status-file", str(status_path))))
     thread.start()
     try:
