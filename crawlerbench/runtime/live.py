@@ -6,12 +6,15 @@ view thread renders at a few Hz. Off when stdout is not a terminal, so CI logs s
 
 from __future__ import annotations
 
+import contextlib
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from rich.console import Console
 from rich.live import Live
+from rich.markup import escape
 from rich.table import Table
 
 
@@ -32,14 +35,18 @@ class LiveState:
     lateness_ms: float = 0.0
     overruns: int = 0
     status: str = "starting"
+    drive_states: Callable[[], list[str]] | None = None  # polled by the view thread, not the loop
 
 
 def render(s: LiveState) -> Table:
+    if s.drive_states is not None:
+        with contextlib.suppress(Exception):
+            s.drive_state = list(s.drive_states())
     table = Table(title=f"{s.title}  [{s.status}]", expand=False)
     table.add_column("drive")
     table.add_column("CiA 402 state")
-    table.add_column("torque [Nm]", justify="right")
-    table.add_column("speed [rad/s]", justify="right")
+    table.add_column(escape("torque [Nm]"), justify="right")
+    table.add_column(escape("speed [rad/s]"), justify="right")
     table.add_column("slip", justify="right")
     table.add_column("slip ctrl")
     for i in range(3):

@@ -226,5 +226,6 @@ def run_loop(
         outcome.timing["speed_vs_real_time"] = round(k * dt / wall_s, 3) if wall_s > 0 else None
         if live is not None:
             live.status = f"stopped: {outcome.stop_reason}"
+            live.torque_nm[:] = 0.0  # what the drives now apply
             live.drive_state = io.drive_states()
     return outcome

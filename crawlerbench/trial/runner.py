@@ -276,7 +276,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
         )
         live_state = LiveState(title=f"{opts.setup} · {opts.ctrl} · {scenario.name} · {plant_kind}",
                                total_s=duration_s, reference_rad_s=scenario.reference_rad_s, driven=driven,
-                               status="running")
+                               status="running", drive_states=bench.drive_states)
         previous_handlers = _install_signal_handlers(stop)
         if opts.realtime:
             sched = apply_realtime()
