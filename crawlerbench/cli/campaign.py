@@ -29,7 +29,7 @@ from ..trial.report import summary_markdown
 from ..trial.steps import Prompter, StepRunner
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, check_choice, console, guarded
-from .run import PLANTS
+from .trial_options import PLANTS
 
 DEFAULT_SETUPS = ("2wd", "3wd")
 DEFAULT_CTRLS = ("open-loop", "pid", "slip")

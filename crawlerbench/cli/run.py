@@ -8,39 +8,52 @@ from pathlib import Path
 
 import typer
 
-from ..bus.open import BusOpenError
 from ..config import load_profile
 from ..control.factory import CONTROLLER_NAMES
 from ..trial.record import to_jsonable
-from ..trial.runner import RunOptions, TrialError, run_trial
+from ..trial.runner import RunOptions
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
-from .common import EXIT_BUS, UserError, check_choice, check_setup, console, err_console, guarded
-
-PLANTS = ("auto", "hw", "sim")
+from .common import UserError, check_choice, check_setup, console, err_console, guarded
+from .trial_options import (
+    CTRL_OPTION,
+    FAST_OPTION,
+    JSON_OPTION,
+    OPERATOR_OPTION,
+    OUT_OPTION,
+    PLANT_OPTION,
+    PLANTS,
+    PROFILE_OPTION,
+    REALTIME_OPTION,
+    SEED_OPTION,
+    SETUP_OPTION,
+    STATION_OPTION,
+    YES_OPTION,
+    start_trial,
+)
 
 
 @guarded
 def run(
-    setup: str = typer.Option("3wd", "--setup", help="1wd | 2wd | 3wd: which drivetrains carry a motor."),
-    ctrl: str = typer.Option("pid", "--ctrl", help="open-loop | pid | slip."),
+    setup: str = SETUP_OPTION,
+    ctrl: str = CTRL_OPTION,
     scenario: str = typer.Option("nom", "--scenario", help="Built-in scenario name or a YAML path."),
-    profile: str | None = typer.Option(None, "--profile", help="Profile YAML (default: built-in lab-crawler)."),
-    plant: str = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim."),
+    profile: str | None = PROFILE_OPTION,
+    plant: str = PLANT_OPTION,
     interface: str | None = INTERFACE_OPTION,
     channel: str | None = CHANNEL_OPTION,
     bitrate: int | None = BITRATE_OPTION,
     rate: float | None = typer.Option(None, "--rate", help="Loop rate in Hz (default: the profile's, 50 Hz)."),
     duration: float | None = typer.Option(None, "--duration", help="Trial length in s (default: the scenario's)."),
-    fast: bool = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the simulated plant's noise."),
-    out: Path | None = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>)."),
+    fast: bool = FAST_OPTION,
+    seed: int = SEED_OPTION,
+    out: Path | None = OUT_OPTION,
     torque_nm: float | None = typer.Option(None, "--torque-nm", help="Open-loop torque per driven wheel [Nm]."),
-    json_out: bool = typer.Option(False, "--json", help="Print the trial record as JSON on stdout."),
+    json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt (CI); hardware then needs --yes."),
-    yes: bool = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt."),
-    operator: str | None = typer.Option(None, "--operator", help="Operator name for the record."),
-    station: str | None = typer.Option(None, "--station", help="Test station for the record."),
-    realtime: bool = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC."),
+    yes: bool = YES_OPTION,
+    operator: str | None = OPERATOR_OPTION,
+    station: str | None = STATION_OPTION,
+    realtime: bool = REALTIME_OPTION,
 ) -> None:
     """Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots."""
     check_setup(setup)
@@ -64,12 +77,7 @@ def run(
         confirm=confirm if interactive else None,
         say=lambda text: say_console.print(text, markup=False, highlight=False),
     )
-    try:
-        result = run_trial(opts)
-    except TrialError as exc:
-        raise UserError(str(exc), exc.exit_code) from None
-    except BusOpenError as exc:
-        raise UserError(str(exc), EXIT_BUS) from None
+    result = start_trial(opts)
     rec = result.record
     if json_out:
         typer.echo(json.dumps(to_jsonable(rec), indent=2))

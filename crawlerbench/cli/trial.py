@@ -8,39 +8,53 @@ from pathlib import Path
 
 import typer
 
-from ..bus.open import BusOpenError
 from ..config import load_profile
 from ..control.factory import CONTROLLER_NAMES
 from ..trial.record import to_jsonable
-from ..trial.runner import RunOptions, TrialError, run_trial
+from ..trial.runner import RunOptions
 from ..trial.steps import Prompter, StepRunner, StepsAborted
 from ..trial.verdict import describe_bounds
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
-from .common import EXIT_BUS, EXIT_INTERRUPTED, UserError, check_choice, check_setup, console, err_console, guarded
-from .run import PLANTS
+from .common import EXIT_INTERRUPTED, UserError, check_choice, check_setup, console, err_console, guarded
+from .trial_options import (
+    CTRL_OPTION,
+    FAST_OPTION,
+    JSON_OPTION,
+    OPERATOR_OPTION,
+    OUT_OPTION,
+    PLANT_OPTION,
+    PLANTS,
+    PROFILE_OPTION,
+    REALTIME_OPTION,
+    SEED_OPTION,
+    SETUP_OPTION,
+    STATION_OPTION,
+    YES_OPTION,
+    start_trial,
+)
 
 
 @guarded
 def trial(
     scenario: str = typer.Argument(..., help="Built-in scenario name (nom, s1, s2, ...) or a YAML path."),
-    setup: str = typer.Option("3wd", "--setup", help="1wd | 2wd | 3wd: which drivetrains carry a motor."),
-    ctrl: str = typer.Option("pid", "--ctrl", help="open-loop | pid | slip."),
-    profile: str | None = typer.Option(None, "--profile", help="Profile YAML (default: built-in lab-crawler)."),
-    plant: str = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim."),
+    setup: str = SETUP_OPTION,
+    ctrl: str = CTRL_OPTION,
+    profile: str | None = PROFILE_OPTION,
+    plant: str = PLANT_OPTION,
     interface: str | None = INTERFACE_OPTION,
     channel: str | None = CHANNEL_OPTION,
     bitrate: int | None = BITRATE_OPTION,
     duration: float | None = typer.Option(None, "--duration", help="Trial length in s (default: the scenario's; "
                                                                    "limits are evaluated only for that length)."),
-    fast: bool = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the simulated plant's noise."),
-    out: Path | None = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>)."),
-    json_out: bool = typer.Option(False, "--json", help="Print the trial record as JSON on stdout."),
+    fast: bool = FAST_OPTION,
+    seed: int = SEED_OPTION,
+    out: Path | None = OUT_OPTION,
+    json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt: take the steps' defaults (CI)."),
-    yes: bool = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt."),
-    operator: str | None = typer.Option(None, "--operator", help="Operator name for the record."),
-    station: str | None = typer.Option(None, "--station", help="Test station for the record."),
-    realtime: bool = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC."),
+    yes: bool = YES_OPTION,
+    operator: str | None = OPERATOR_OPTION,
+    station: str | None = STATION_OPTION,
+    realtime: bool = REALTIME_OPTION,
 ) -> None:
     """Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits."""
     check_setup(setup)
@@ -63,11 +77,7 @@ def trial(
         steps=steps,
     )
     try:
-        result = run_trial(opts)
-    except TrialError as exc:
-        raise UserError(str(exc), exc.exit_code) from None
-    except BusOpenError as exc:
-        raise UserError(str(exc), EXIT_BUS) from None
+        result = start_trial(opts)
     except StepsAborted as exc:
         raise UserError(f"{exc}; nothing was started or written", exc.exit_code) from None
     except EOFError:

@@ -1,0 +1,39 @@
+"""Options shared by the commands that run trials (run, trial), and the one way they start a trial.
+
+Typer builds options from default values, so each shared option is a module-level constant; the
+commands only list them. ``start_trial`` maps the runner's refusals to one-line errors.
+"""
+
+from __future__ import annotations
+
+import typer
+
+from ..bus.open import BusOpenError
+from ..trial.runner import RunOptions, TrialError, TrialResult, run_trial
+from .common import EXIT_BUS, UserError
+
+PLANTS = ("auto", "hw", "sim")
+
+SETUP_OPTION = typer.Option("3wd", "--setup", help="1wd | 2wd | 3wd: which drivetrains carry a motor.")
+CTRL_OPTION = typer.Option("pid", "--ctrl", help="open-loop | pid | slip.")
+PROFILE_OPTION = typer.Option(None, "--profile", help="Profile YAML (default: built-in lab-crawler).")
+PLANT_OPTION = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim.")
+FAST_OPTION = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period.")
+SEED_OPTION = typer.Option(0, "--seed", help="Seed of the simulated plant's noise.")
+OUT_OPTION = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>).")
+JSON_OPTION = typer.Option(False, "--json", help="Print the trial record as JSON on stdout.")
+YES_OPTION = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt.")
+OPERATOR_OPTION = typer.Option(None, "--operator", help="Operator name for the record.")
+STATION_OPTION = typer.Option(None, "--station", help="Test station for the record.")
+REALTIME_OPTION = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC.")
+
+
+def start_trial(opts: RunOptions) -> TrialResult:
+    """Run the trial; a refusal (bad option, bus, confirmation) becomes a one-line UserError."""
+    try:
+        return run_trial(opts)
+    except TrialError as exc:
+        raise UserError(str(exc), exc.exit_code) from None
+    except BusOpenError as exc:
+        raise UserError(str(exc), EXIT_BUS) from None
+
