@@ -135,6 +135,9 @@ class Bench:
         self._marks = [0, 0, 0]
         self._marks2 = [0, 0, 0]
         self.lockstep = False  # set by the runner for a lock-step simulated plant: watchdogs count cycles
+        # Lock-step runs the plant as fast as the CPU allows, so the wall-clock heartbeats (both ways)
+        # compete with it for the GIL: the runner widens their timeouts there (use_lockstep()).
+        self.heartbeat_scale = 1.0
         self._imu_samples_seen = 0
         self._imu_still_cycles = 0
         self._imu_stale_cycles = max(2, math.ceil(can_cfg.imu_stale_s.value * self.rate_hz))
@@ -150,6 +153,12 @@ class Bench:
         except Exception:
             network.disconnect()
             raise
+
+    def use_lockstep(self, heartbeat_scale: float = 3.0) -> None:
+        """A lock-step simulated plant: IMU staleness in cycles, heartbeat timeouts widened both ways."""
+        self.lockstep = True
+        self.heartbeat_scale = heartbeat_scale
+        self.heartbeats.timeouts_s = {n: t * heartbeat_scale for n, t in self.heartbeats.timeouts_s.items()}
 
     # ---- bring-up -----------------------------------------------------------------------------
     def bring_up(self, timeout_s: float | None = None) -> None:
@@ -170,7 +179,7 @@ class Bench:
         if problems:
             raise DriveMismatchError("; ".join(problems))
         for drive in self.drives:
-            drive.configure(self.cycle_ms)
+            drive.configure(self.cycle_ms, self.heartbeat_scale)
         if self.profile.can.imu.kind == "canopen-tpdo":
             self.network.send_message(0, bytes([0x01, self.profile.can.imu_node_id.value]))  # NMT start IMU
         self.started = True

@@ -184,12 +184,13 @@ class Epos4Drive:
         self._download(comm, 2, _U8, od.TRANSMISSION_SYNC_EVERY, "PDO transmission type")
         self._download(comm, 1, _U32, cob_id, "PDO COB-ID, enabled")
 
-    def configure(self, cycle_ms: int) -> None:
+    def configure(self, cycle_ms: int, heartbeat_scale: float = 1.0) -> None:
         """Pre-operational set-up: heartbeats, cycle time, CST, the PDO plan; other PDOs disabled."""
         can_cfg = self.profile.can
         self.node.nmt.send_command(0x80)  # enter pre-operational
         self._download(od.PRODUCER_HEARTBEAT, 0, _U16, round(can_cfg.drive_heartbeat_ms.value), "heartbeat producer")
-        consumer = (can_cfg.master_node_id.value << 16) | round(can_cfg.drive_consumer_timeout_ms.value)
+        timeout_ms = min(0xFFFF, round(can_cfg.drive_consumer_timeout_ms.value * heartbeat_scale))
+        consumer = (can_cfg.master_node_id.value << 16) | timeout_ms
         self._download(od.CONSUMER_HEARTBEAT, 1, _U32, consumer, "heartbeat consumer (master)")
         self._download(od.ABORT_CONNECTION_OPTION, 0, _I16, can_cfg.drive.comm_loss_action.value,
                        "abort connection option")

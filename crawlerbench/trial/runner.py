@@ -254,7 +254,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
         if sim_plant is not None:
             sim_plant.start()
         bench = Bench.open(master_bus, profile, opts.setup, trace_path=trace_file, rate_hz=rate_hz)
-        bench.lockstep = opts.fast
+        if opts.fast:
+            bench.use_lockstep()
         if plant_kind == "hardware" and _is_simulated_drive(bench):
             plant_kind = record["plant"] = "sim"
             opts.say("[plant] the drives on this bus report themselves as SIMULATED; recorded as plant: sim")

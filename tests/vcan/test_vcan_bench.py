@@ -44,18 +44,20 @@ IMU_ID = 0x180 + IMU_NODE  # the profile's canopen-tpdo IMU frame, DLC 6
 MASTER_HEARTBEAT_ID = 0x700 + 1  # the profile's master_node_id
 
 
-def _rate_hz() -> int:
-    """The trials' loop rate: the profile's 50 Hz on a real kernel's vcan0; 20 Hz inside scripts/vcan-vm's
-    software-emulated VM (its guest-boot-s marker), where the plant process cannot keep up with 50 Hz
-    (measured: it fell 1.8 s behind the master within 5 s, and the master saw the drives' heartbeats lost).
-    CRAWLERBENCH_VCAN_RATE_HZ overrides."""
-    if os.environ.get("CRAWLERBENCH_VCAN_RATE_HZ"):
-        return int(os.environ["CRAWLERBENCH_VCAN_RATE_HZ"])
+def _in_emulated_vm() -> bool:
+    """Inside scripts/vcan-vm's software-emulated VM (it writes guest-boot-s in the run folder there only)."""
     results = os.environ.get("CRAWLERBENCH_VCAN_RESULTS")
-    return 20 if results and (Path(results) / "guest-boot-s").exists() else 50
+    return bool(results) and (Path(results) / "guest-boot-s").exists()
 
 
-RATE_HZ = _rate_hz()
+IN_VM = _in_emulated_vm()
+# The trials' loop rate: the profile's 50 Hz on a real kernel's vcan0; 20 Hz in the emulated VM, where the
+# plant process cannot keep up with 50 Hz (measured: it fell 1.8 s behind the master within 5 s).
+RATE_HZ = int(os.environ.get("CRAWLERBENCH_VCAN_RATE_HZ") or (20 if IN_VM else 50))
+# In the VM the master runs without SCHED_FIFO / gc.freeze: apply_realtime's gc.collect() holds the GIL for
+# ~0.3 s there, the notifier thread cannot record the drives' heartbeats meanwhile, and the loop's first
+# cycle then sees them "lost" (none for 0.314 s, timeout 0.3 s) and stops the trial.
+REALTIME_ARGS = ("--no-realtime",) if IN_VM else ()
 PERIOD_S = 1.0 / RATE_HZ
 PLANT_TICK_MS = "10"  # the drives' wall-clock duties every 10 ms, not 2: CPU for the VM; ample for 100 ms heartbeats
 CONSUMER_TIMEOUT_S = 0.3  # the profile's drive_consumer_timeout_ms
@@ -343,7 +345,8 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     pool.settle()  # nothing importing on the VM's two CPUs during the real-time trial
     w = pool["run-trial"]
     w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
-         "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), "--duration", "2", "--out", str(out))
+         "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), *REALTIME_ARGS, "--duration", "2",
+         "--out", str(out))
     rc = w.wait(240)
     assert rc == 0, (w.stdout(), w.stderr(), plant.log())
     rec = json.loads((out / "record.json").read_text())
@@ -414,7 +417,8 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
     with can.Bus(interface="socketcan", channel=vcan_channel, can_filters=watch) as tap:
         t0 = time.monotonic()
         w.go("run", "--plant", "hw", "-i", "socketcan", "-c", vcan_channel, "--yes", "--no-input",
-             "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), "--duration", "60", "--out", str(out))
+             "--setup", "3wd", "--ctrl", "pid", "--rate", str(RATE_HZ), *REALTIME_ARGS, "--duration", "60",
+             "--out", str(out))
         plant.wait_status(
             lambda doc: all(x["state"] == "OPERATION_ENABLED" for x in doc["drives"])
             and any(abs(x["applied_torque_nm"]) > 0.1 for x in doc["drives"]),
@@ -423,6 +427,9 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
         assert w.proc.poll() is None, f"the master ended before the kill: {w.stderr()}"
         time.sleep(1.5)  # mid-trial, and signals.csv has been flushed once
         assert w.proc.poll() is None, f"the master ended before the kill: {w.stderr()}"
+        before = plant.status() or {}
+        assert all(x["state"] == "OPERATION_ENABLED" for x in before.get("drives", [])), (
+            f"the drives left OPERATION ENABLED before the kill (the master stopped the trial?): {before}")
         t_kill = time.time()
         w.proc.send_signal(signal.SIGKILL)
         rc = w.wait(30)
