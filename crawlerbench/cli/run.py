@@ -54,11 +54,13 @@ def run(
     operator: str | None = OPERATOR_OPTION,
     station: str | None = STATION_OPTION,
     realtime: bool = REALTIME_OPTION,
+    trace_format: str = typer.Option("log", "--trace-format", help="log (candump) | blf | asc: the raw CAN trace."),
 ) -> None:
     """Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots."""
     check_setup(setup)
     check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
     check_choice(plant, PLANTS, "--plant")
+    check_choice(trace_format, ("log", "blf", "asc"), "--trace-format")
     if rate is not None and not rate > 0:
         raise UserError(f"--rate: expected a positive number of Hz, found {rate:g}")
     prof = load_profile(profile).doc
@@ -72,7 +74,7 @@ def run(
     opts = RunOptions(
         setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
         rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes,
-        torque_nm=torque_nm, operator=operator, station=station, realtime=realtime,
+        torque_nm=torque_nm, operator=operator, station=station, realtime=realtime, trace_suffix=f".{trace_format}",
         live=sys.stdout.isatty() and not json_out,
         confirm=confirm if interactive else None,
         say=lambda text: say_console.print(text, markup=False, highlight=False),

@@ -125,3 +125,13 @@ def test_rate_beyond_the_bus_is_refused(tmp_path):
     assert bus_load(500, 1_000_000) < 0.8 < bus_load(1000, 1_000_000)
     r = cli("run", "--plant", "sim", "--rate", "1000", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "needs 109% of a 1 Mbit/s bus" in r.stderr and "up to 734 Hz" in r.stderr
+
+
+def test_trace_in_blf_on_request(tmp_path):
+    import can
+
+    r = cli("run", "--plant", "sim", "--fast", "--duration", "0.5", "--trace-format", "blf", "--no-input",
+            "--out", str(tmp_path / "r"))
+    assert r.returncode == 0, r.stderr
+    ids = [m.arbitration_id for m in can.LogReader(tmp_path / "r" / "trace.blf")]
+    assert ids.count(0x080) >= 25 and 0x205 in ids and 0x185 in ids
