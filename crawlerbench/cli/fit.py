@@ -8,9 +8,6 @@ from pathlib import Path
 
 import typer
 
-from ..identify.fit import fit_runs, plot_fits
-from ..identify.fragment import profile_fragment
-from ..identify.rundata import RunDataError, load_run
 from ..model.params import plant_params
 from ..trial.record import to_jsonable
 from .common import UserError, console, err_console, guarded
@@ -34,6 +31,10 @@ def fit(
     as_json: bool = typer.Option(False, "--json", help="print one JSON record instead of a summary"),
 ) -> None:
     """Fit each wheel's magic formula (B, C, D, E) with uncertainty, R² and the identifiable quantities."""
+    from ..identify.fit import fit_runs, plot_fits
+    from ..identify.fragment import profile_fragment
+    from ..identify.rundata import RunDataError, load_run
+
     wheels = _wheels(wheel)
     if out is not None and not Path(out).parent.is_dir():
         raise UserError(f"--out: expected a file in an existing directory, found no directory {Path(out).parent}")

@@ -23,7 +23,7 @@ from .common import EXIT_FAIL, UserError, check_setup, console, guarded, is_tty
 
 STATUS_PERIOD_TTY_S = 0.25
 STATUS_PERIOD_LOG_S = 5.0
-STATUS_FILE_POLL_S = 0.02  # --status-file: how often the drives' states are sampled
+STATUS_FILE_POLL_S = 0.05  # --status-file: how often the drives' states are sampled
 STATUS_FILE_REFRESH_S = 1.0  # ... and rewritten at least this often when nothing changed
 
 

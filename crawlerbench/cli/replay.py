@@ -8,7 +8,6 @@ import typer
 
 from ..bus.open import open_bus
 from ..config import load_profile
-from ..identify.replay import TraceReadError, check_trace, replay_trace
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, console, guarded
 
@@ -24,6 +23,8 @@ def replay(
     profile: str | None = typer.Option(None, "--profile", help="profile for the default bus (its can: section)"),
 ) -> None:
     """Send every frame of TRACE onto the bus with its recorded relative timing."""
+    from ..identify.replay import TraceReadError, check_trace, replay_trace
+
     if not (math.isfinite(speed) and speed > 0):
         raise UserError(f"--speed: expected a number > 0, found {speed!r}")
     if not (math.isfinite(max_gap_s) and max_gap_s > 0):

@@ -9,8 +9,6 @@ from pathlib import Path
 import typer
 
 from ..config import load_profile
-from ..identify.rundata import RunDataError, load_run
-from ..identify.validate import plot_validation, validate_run
 from ..trial.record import to_jsonable
 from .common import EXIT_FAIL, UserError, check_choice, console, err_console, guarded
 
@@ -26,6 +24,9 @@ def validate(
     as_json: bool = typer.Option(False, "--json", help="print one JSON record instead of a summary"),
 ) -> None:
     """Compare the model's crawler rate and angle with the log under the logged torques."""
+    from ..identify.rundata import RunDataError, load_run
+    from ..identify.validate import plot_validation, validate_run
+
     check_choice(torque, ("meas", "cmd"), "--torque")
     if max_final_error_pct is not None and not (math.isfinite(max_final_error_pct) and max_final_error_pct >= 0):
         raise UserError(f"--max-final-error: expected a percentage >= 0, found {max_final_error_pct!r}")

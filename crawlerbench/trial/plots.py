@@ -4,11 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+
+
+def _pyplot():
+    """matplotlib (Agg, no display) imported on first use: it costs a quarter second at start-up."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
 
 MOVING_AVERAGE_SAMPLES = 50  # the paper's plots use a 50-sample moving average
 
@@ -26,6 +33,7 @@ def moving_average(x: np.ndarray, n: int = MOVING_AVERAGE_SAMPLES) -> np.ndarray
 
 def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven: list[int]) -> list[Path]:
     """Write velocity.png, slip.png and torque.png into out_dir; return their paths."""
+    plt = _pyplot()
     out_dir = Path(out_dir)
     t = signals["t_s"]
     ref = signals["reference_rad_s"]
@@ -65,6 +73,7 @@ def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven
 
 
 def _save(fig, path: Path) -> Path:
+    plt = _pyplot()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -266,6 +266,10 @@ def run_trial(opts: RunOptions) -> TrialResult:
             nodes = ", ".join(str(profile.node_id(d)) for d in profile.setup(opts.setup).driven)
             if not opts.confirm(f"Enable drives {nodes} ({opts.setup}, {opts.ctrl}) and move the crawler?"):
                 raise TrialError("not confirmed by the operator; nothing was enabled", exit_code=1)
+        if opts.realtime:  # before bring-up: the full collection behind gc.freeze() can take 0.3 s on a slow
+            sched = apply_realtime()  # machine, which must not fall between two heartbeat checks
+            for w in sched.warnings:
+                opts.say(f"[loop] warning: {w}")
         bench.bring_up()
         recorder = SignalRecorder(out_dir / "signals.csv", capacity=max(4096, int(rate_hz * 8)))
         cfg = LoopSettings(
@@ -279,10 +283,6 @@ def run_trial(opts: RunOptions) -> TrialResult:
                                total_s=duration_s, reference_rad_s=scenario.reference_rad_s, driven=driven,
                                status="running", drive_states=bench.drive_states)
         previous_handlers = _install_signal_handlers(stop)
-        if opts.realtime:
-            sched = apply_realtime()
-            for w in sched.warnings:
-                opts.say(f"[loop] warning: {w}")
         with LiveView(live_state, enabled=opts.live):
             outcome = run_loop(bench, controller, cfg, recorder, stop, live=live_state)
     except (BringUpError, DriveError) as exc:

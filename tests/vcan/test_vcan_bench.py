@@ -8,13 +8,16 @@ torque, error code, when each left OPERATION ENABLED), so safety is asserted fro
 Order matters and is kept by pytest (file order): the "nothing on the bus" test runs first, before the
 module's one plant process is started; then probe, a short trial, and the SIGKILL test, which leaves the
 drives in a heartbeat-lost quick stop and so comes last. Inside the VM a `crawlerbench` process spends
-20-60 s importing (hundreds of modules over the VM's shared filesystem, Python ~12x slower), so the
+40-110 s importing (hundreds of modules over the VM's shared filesystem, Python ~12x slower), so the
 module's five processes are started together up front and wait, imported, for their command line (see
 WARM_CODE); the plant is shared; waits are generous, and nothing is printed (pytest's capture files
 cannot be truncated on that filesystem): step timings go to <run folder>/bench-timings.txt.
 
-The last test is not marked `vcan`: it checks `--status-file` itself on python-can's in-process virtual
-bus, in the normal suite.
+The last two tests are not marked `vcan`: they check `--status-file` and `--tick-ms` themselves on
+python-can's in-process virtual bus, in the normal suite.
+
+In scripts/vcan-vm's emulated VM the trials run at 10 Hz without SCHED_FIFO and with wider margins
+(IN_VM below; docs/ci.md says why); on a real kernel's vcan0 at the profile's 50 Hz with SCHED_FIFO.
 """
 
 from __future__ import annotations
@@ -51,23 +54,30 @@ def _in_emulated_vm() -> bool:
 
 
 IN_VM = _in_emulated_vm()
-# The trials' loop rate: the profile's 50 Hz on a real kernel's vcan0; 20 Hz in the emulated VM, where the
-# plant process cannot keep up with 50 Hz (measured: it fell 1.8 s behind the master within 5 s).
-RATE_HZ = int(os.environ.get("CRAWLERBENCH_VCAN_RATE_HZ") or (20 if IN_VM else 50))
+# The trials' loop rate: the profile's 50 Hz on a real kernel's vcan0; 10 Hz in the emulated VM, where the
+# plant process cannot keep up with more (measured: at 50 Hz it fell 1.8 s behind the master within 5 s; at
+# 20 Hz it still answered ~0.3 s late, too late for the master's 1 s safe stop to confirm "disabled").
+RATE_HZ = int(os.environ.get("CRAWLERBENCH_VCAN_RATE_HZ") or (10 if IN_VM else 50))
 # In the VM the master runs without SCHED_FIFO / gc.freeze: apply_realtime's gc.collect() holds the GIL for
 # ~0.3 s there, the notifier thread cannot record the drives' heartbeats meanwhile, and the loop's first
 # cycle then sees them "lost" (none for 0.314 s, timeout 0.3 s) and stops the trial.
 REALTIME_ARGS = ("--no-realtime",) if IN_VM else ()
+# The drives' reaction after the consumer timeout: the plant's 10 ms ticker, its notifier's backlog and the
+# status file's 50 ms sampling; in the emulated VM at 20 Hz 0.32-0.34 s were seen on top of the 0.3 s timeout.
+MARGIN_S = 0.6 if IN_VM else 0.2
+# The master stamps the frames it sends with time.time() after send(), the kernel stamps received ones, which
+# its notifier hands to the trace later: in the VM by up to ~0.1 s (seen: 93 ms during bring-up).
+REORDER_TOLERANCE_S = 0.2 if IN_VM else 0.02
+# In the VM the master's best-effort 0x1016:01 = 0 after the stop (one SDO, 0.1 s, no retry) may time out:
+# the stop itself is confirmed by statusword; such a drive's consumer then trips once the master is gone.
+NOT_CLEARED = "heartbeat consumer 0x1016:01 not cleared"
 PERIOD_S = 1.0 / RATE_HZ
 PLANT_TICK_MS = "10"  # the drives' wall-clock duties every 10 ms, not 2: CPU for the VM; ample for 100 ms heartbeats
 CONSUMER_TIMEOUT_S = 0.3  # the profile's drive_consumer_timeout_ms
 EMCY_HEARTBEAT_LOST = 0x8130
-# the drives' reaction after the consumer timeout: their 2 ms ticker and the status file's 20 ms sampling,
-# stretched by a 2-vCPU software-emulated VM running three Python processes
-MARGIN_S = 0.4
 
 # A crawlerbench process started "warm": it imports its command's module (the expensive part inside the
-# VM: hundreds of modules over the VM's shared filesystem, 20-60 s each), then waits for its arguments on
+# VM: hundreds of modules over the VM's shared filesystem, 40-110 s each), then waits for its arguments on
 # stdin and runs the command through typer as `crawlerbench <command> ...` would. The module's processes
 # are all started at once, so their imports overlap instead of adding up; each still runs in its own
 # process, with its own bus, and the command starts only when the test says so.
@@ -358,7 +368,9 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     assert "sim_final" not in rec, "no in-process plant: the drives were in the other process"
     # the master's safe stop: every drive confirmed disabled by its statusword
     stop = rec["safe_stop"]
-    assert stop["problems"] == [], stop
+    assert [x for x in stop["problems"] if not (IN_VM and x.endswith(NOT_CLEARED))] == [], stop
+    not_cleared = {int(x.split()[1].rstrip(":")) for x in stop["problems"] if x.endswith(NOT_CLEARED)}
+    _timing(f"  safe stop: {stop}")
     assert set(stop["confirmed"].values()) == {True} and len(stop["confirmed"]) == 3, stop
     assert set(stop["final_state"].values()) == {"switch on disabled"}, stop
     assert rec["rate_hz"] == RATE_HZ and rec["cycles"] >= 0.75 * 2 * RATE_HZ, (rec["rate_hz"], rec["cycles"])
@@ -371,7 +383,8 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
                                             for x in doc["drives"]), 10.0, "drives disabled after the trial")
     for x in doc["drives"]:
         assert x["applied_torque_nm"] == 0.0 and x["enabled_at"] is not None, x
-        assert x["left_enabled_at"] is not None and x["error_code"] == 0, x
+        assert x["left_enabled_at"] is not None, x
+        assert x["error_code"] in ((0, EMCY_HEARTBEAT_LOST) if x["node_id"] in not_cleared else (0,)), x
 
     # the trace: candump text that can.LogReader reads, conforming frame by frame
     trace = out / "trace.log"
@@ -383,9 +396,7 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     plan = TracePlan(
         node_ids=NODES, sync_period_s=PERIOD_S, imu_id=IMU_ID, imu_dlc=6,
         sync_tolerance=0.15,  # the mean over bring-up (paced cycles), the trial and the safe stop, in the VM
-        # the master stamps the frames it sends with time.time() after send(), the kernel stamps received ones:
-        # a master thread held up between the two (GIL, a busy emulated vCPU) shows as a step back in time
-        reorder_tolerance_s=PERIOD_S,
+        reorder_tolerance_s=REORDER_TOLERANCE_S,
         extra_ids=frozenset({MASTER_HEARTBEAT_ID, *(cob + IMU_NODE for cob in (0x080, 0x580, 0x600, 0x700))}),
     )
     violations = check_trace(frames, plan)
@@ -437,7 +448,7 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
         doc = plant.wait_status(
             lambda doc: all(x["state"] != "OPERATION_ENABLED" and x["applied_torque_nm"] == 0.0
                             for x in doc["drives"]),
-            5.0, "drives stopped after the kill", poll_s=0.02)
+            5.0, "drives stopped after the kill")
         time.sleep(0.2)
         frames = _drain(tap)
 
@@ -519,3 +530,8 @@ def test_plant_status_file_reports_the_drives_own_heartbeat_stop(cli, profile, t
         assert x["state"] in ("QUICK_STOP_ACTIVE", "SWITCH_ON_DISABLED") and x["applied_torque_nm"] == 0.0, x
         assert x["error_code"] == EMCY_HEARTBEAT_LOST, x
         assert x["enabled_at"] < t_silent < x["left_enabled_at"] <= t_silent + CONSUMER_TIMEOUT_S + 0.2, x
+
+
+def test_plant_tick_ms_is_validated(cli):
+    code, _out, err = cli("plant", "-i", "virtual", "-c", "cb-tick-check", "--tick-ms", "0")
+    assert code == 2 and err.strip() == "error: --tick-ms: expected milliseconds in 0.5..20, found 0"
