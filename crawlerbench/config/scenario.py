@@ -129,7 +129,24 @@ def _check_names(values: list[str] | None, allowed: tuple[str, ...], what: str) 
     return values
 
 
-class OperatorStep(Strict):
+class SetupsAndCtrls(Strict):
+    """``setups`` / ``ctrls``: the step or limit applies only to these (to all when unset)."""
+
+    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
+    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
+
+    @field_validator("setups")
+    @classmethod
+    def _setups(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_SETUPS, "setups")
+
+    @field_validator("ctrls")
+    @classmethod
+    def _ctrls(cls, v: list[str] | None) -> list[str] | None:
+        return _check_names(v, STEP_CTRLS, "controllers")
+
+
+class OperatorStep(SetupsAndCtrls):
     """One instruction to the operator before or after a trial; its answer is stored in the record.
 
     ``mechanical`` names the mechanical state the step sets up (e.g. ``"motors: {driven}"``,
@@ -146,20 +163,8 @@ class OperatorStep(Strict):
     max: float | None = None
     default: bool | float | str | None = None
     mechanical: str | None = None
-    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
-    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
 
     _text = field_validator("text", "mechanical")(_check_placeholders)
-
-    @field_validator("setups")
-    @classmethod
-    def _setups(cls, v: list[str] | None) -> list[str] | None:
-        return _check_names(v, STEP_SETUPS, "setups")
-
-    @field_validator("ctrls")
-    @classmethod
-    def _ctrls(cls, v: list[str] | None) -> list[str] | None:
-        return _check_names(v, STEP_CTRLS, "controllers")
 
     @model_validator(mode="after")
     def _consistent(self) -> OperatorStep:
@@ -197,15 +202,13 @@ class Steps(Strict):
         return self
 
 
-class Limit(Strict):
+class Limit(SetupsAndCtrls):
     """A pass/fail limit on one metric of the record; the verdict shows measured, limit and margin."""
 
     metric: str
     min: float | None = None
     max: float | None = None
     unit: str
-    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
-    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
     source: Source
 
     @field_validator("metric")
@@ -214,16 +217,6 @@ class Limit(Strict):
         if v not in LIMIT_METRICS:
             raise ValueError(f"a metric among {', '.join(LIMIT_METRICS)}, found {v!r}")
         return v
-
-    @field_validator("setups")
-    @classmethod
-    def _setups(cls, v: list[str] | None) -> list[str] | None:
-        return _check_names(v, STEP_SETUPS, "setups")
-
-    @field_validator("ctrls")
-    @classmethod
-    def _ctrls(cls, v: list[str] | None) -> list[str] | None:
-        return _check_names(v, STEP_CTRLS, "controllers")
 
     @model_validator(mode="after")
     def _consistent(self) -> Limit:

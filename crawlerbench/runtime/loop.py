@@ -124,6 +124,10 @@ def run_loop(
     angle_buf = np.zeros(1)
     speed_buf = np.zeros((1, 3))
     meas_torque_buf = np.zeros((1, 3))
+    # one Measurement over preallocated buffers, refilled every cycle (no allocation in the loop)
+    meas = Measurement(t_s=0.0, crawler_rate_rad_s=rate_buf, crawler_angle_rad=angle_buf,
+                       wheel_speed_rad_s=speed_buf, torque_nm=meas_torque_buf)
+    contact_speed = np.zeros(3)
     outcome = LoopOutcome(cycles=0, stop_reason=COMPLETED, stop_detail="", timing={})
     k = 0
     try:
@@ -148,11 +152,8 @@ def run_loop(
             speed_buf[0] = m.wheel_speed_rad_s  # type: ignore[attr-defined]
             meas_torque_buf[0] = m.torque_nm  # type: ignore[attr-defined]
             # control
-            out = controller.update(
-                Measurement(t_s=t_s, crawler_rate_rad_s=rate_buf, crawler_angle_rad=angle_buf,
-                            wheel_speed_rad_s=speed_buf, torque_nm=meas_torque_buf),
-                dt,
-            )
+            meas.t_s = t_s
+            out = controller.update(meas, dt)
             if out.fault.any():
                 io.write(zero)
                 outcome.stop_reason = LIMITER_FAULT
@@ -168,7 +169,8 @@ def run_loop(
             row[COL["reference_rad_s"]] = cfg.reference_rad_s
             row[COL["crawler_rate_rad_s"]] = rate
             row[COL["crawler_angle_rad"]] = theta
-            lam = slip_ratio(cfg.wheel_radius_m * speed_buf[0], np.full(3, cfg.contact_radius_m * rate), 1e-4)
+            contact_speed.fill(cfg.contact_radius_m * rate)
+            lam = slip_ratio(cfg.wheel_radius_m * speed_buf[0], contact_speed, 1e-4)
             for w in range(3):
                 row[wheel_col(w + 1, "speed_rad_s")] = speed_buf[0, w]
                 row[wheel_col(w + 1, "slip")] = lam[w]
