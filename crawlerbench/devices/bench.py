@@ -300,15 +300,18 @@ class Bench:
             angle[i] = drive.scaling.increments_to_wheel_rad(s.position_inc)
             words.append(s.statusword)
         imu = self.imu.read(now)
-        # In cycles too: lock-step time is not wall time, and there only the cycle count means anything.
+        # Judged in cycles, not by the sample's wall-clock age: a master that wakes late (GC, a busy CPU,
+        # lock-step time that is not wall time) sees an old sample through no fault of the IMU, and its
+        # notifier thread may not have caught up yet. Counting reads without a new sample blames the IMU
+        # only for silence it had the chance to break; at the paper's 50 Hz it trips as the age would.
         if imu.samples != self._imu_samples_seen:
             self._imu_samples_seen, self._imu_still_cycles = imu.samples, 0
         else:
             self._imu_still_cycles += 1
-        imu_stale = (imu.stale and not self.lockstep) or self._imu_still_cycles > self._imu_stale_cycles
+        imu_stale = imu.samples == 0 or self._imu_still_cycles > self._imu_stale_cycles
         if imu_stale and self.imu_required and self.running:
-            faults.append(f"IMU: no sample for {imu.age_s:.3f} s / {self._imu_still_cycles} cycles "
-                          f"(limit {self.imu.stale_s:g} s)")
+            faults.append(f"IMU: no sample for {self._imu_still_cycles} cycles ({imu.age_s:.3f} s; limit "
+                          f"{self._imu_stale_cycles} cycles = {self.imu.stale_s:g} s)")
         return BenchMeasurement(
             t_s=now, cycle_index=self.cycle_index, torque_nm=torque, wheel_speed_rad_s=speed, wheel_angle_rad=angle,
             command_permille=self._sent.copy(), statusword=(words[0], words[1], words[2]), drive_stale=stale,

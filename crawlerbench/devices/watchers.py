@@ -118,7 +118,10 @@ class HeartbeatWatcher:
     """Heartbeat consumer for several nodes, with a timeout each, and boot-up detection.
 
     Before ``arm()`` boot-ups are just noted (nodes power up); after it, a boot-up means the node
-    rebooted mid-run and is reported as a fault, as is a heartbeat older than the timeout.
+    rebooted mid-run and is reported as a fault, as is a heartbeat older than the timeout on two
+    consecutive checks (one loop period apart): a master that wakes late finds its notifier thread
+    behind, and the heartbeat it has not yet read is no reason to stop a trial. The drives' own
+    consumers (0x1016) still stop the motors on time if the master really went silent.
     """
 
     def __init__(self, network: canopen.Network, timeouts_s: dict[int, float],
@@ -132,6 +135,7 @@ class HeartbeatWatcher:
         self._lock = threading.Lock()
         self._armed_s: float | None = None
         self._rebooted: set[int] = set()
+        self._overdue: set[int] = set()  # overdue at the previous check
         for node_id in timeouts_s:
             network.subscribe(COB_HEARTBEAT + node_id, self._on_heartbeat)
 
@@ -155,13 +159,15 @@ class HeartbeatWatcher:
         with self._lock:
             self._armed_s = now
             self._rebooted.clear()
+            self._overdue.clear()
 
     def disarm(self) -> None:
         with self._lock:
             self._armed_s = None
 
     def check(self, now_s: float) -> list[str]:
-        """Faults at ``now_s``: nodes whose heartbeat is overdue and nodes that rebooted."""
+        """Faults at ``now_s``: nodes whose heartbeat is overdue (here and at the previous check) and nodes
+        that rebooted."""
         faults: list[str] = []
         with self._lock:
             if self._armed_s is None:
@@ -169,7 +175,11 @@ class HeartbeatWatcher:
             for node_id, timeout in self.timeouts_s.items():
                 last = self.last_s[node_id]
                 since = max(last if last is not None else self._armed_s, self._armed_s)
-                if now_s - since > timeout:
+                if now_s - since <= timeout:
+                    self._overdue.discard(node_id)
+                elif node_id not in self._overdue:
+                    self._overdue.add(node_id)  # confirmed (or not) at the next check
+                else:
                     faults.append(f"node {node_id}: heartbeat lost (none for {now_s - since:.3f} s, "
                                   f"timeout {timeout:g} s)")
             for node_id in sorted(self._rebooted):

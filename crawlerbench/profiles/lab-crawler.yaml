@@ -118,7 +118,7 @@ can:
     velocity_unit: {value: 0x00B44700, source: "datasheet: EPOS4 default velocity unit rpm"}
     comm_loss_action: {value: 3, source: "datasheet: 0x6007 = 3, quick stop on lost heartbeat"}
   imu_node_id: {value: 120, source: "convention: lab CAN set-up (design card)"}
-  imu_stale_s: {value: 0.2, source: "estimate: about 9 missed IMU samples at 43 Hz"}
+  imu_stale_s: {value: 0.2, source: "estimate: about 9 missed IMU samples at 43 Hz; judged as 0.2 s x loop rate cycles"}
   imu:
     kind: canopen-tpdo
     can_id: 0x1F8

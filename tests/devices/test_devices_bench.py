@@ -258,3 +258,25 @@ def test_torque_shape_is_checked(make_peers, make_bench) -> None:
     assert m.ok
     with pytest.raises(ValueError, match="expected 3 wheel torques"):
         bench.cycle([1.0, 2.0])
+
+
+def test_imu_watchdog_counts_cycles_so_a_late_master_does_not_blame_the_imu(make_peers, make_bench) -> None:
+    peers = make_peers()
+    bench = make_bench("3wd")
+    bench.bring_up()
+    _run(bench, [0.0] * 3, 3)
+    limit = bench._imu_stale_cycles
+    assert limit == math.ceil(bench.imu.stale_s * bench.rate_hz)  # 0.2 s at the bench's rate
+    # the master itself stalls for longer than imu_stale_s (GC, a busy CPU): the IMU is not at fault
+    time.sleep(2.5 * bench.imu.stale_s)
+    m = bench.cycle([0.0] * 3)
+    assert m.imu_age_s > bench.imu.stale_s and not m.imu_stale and m.ok, m.faults
+    # a silent IMU is caught once it has had `limit` cycles to speak
+    _run(bench, [0.0] * 3, 2)
+    peers.imu_silent = True
+    time.sleep(0.05)
+    ms = [bench.cycle([0.0] * 3) for _ in range(limit + 2) if time.sleep(bench.period_s) is None]
+    assert not any(x.imu_stale for x in ms[: limit - 1])
+    # the last sample may have come in before or after the first of these reads: stale after limit + 1 or + 2
+    assert ms[-1].imu_stale and any(f.startswith((f"IMU: no sample for {limit + 1} cycles",
+                                                  f"IMU: no sample for {limit + 2} cycles")) for f in ms[-1].faults)

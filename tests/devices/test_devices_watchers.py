@@ -63,9 +63,25 @@ def test_heartbeat_timeout_per_node() -> None:
     assert w.check(clock.t + 0.29) == []
     clock.t += 0.1
     net.notify(0x705, bytearray(b"\x05"), 0.0)  # node 6 goes silent
-    faults = w.check(clock.t + 0.25)
+    assert w.check(clock.t + 0.25) == []  # overdue once: confirmed at the next check
+    faults = w.check(clock.t + 0.27)
     assert len(faults) == 1 and "node 6: heartbeat lost" in faults[0]
     assert w.state[5] == 0x05
+
+
+def test_a_late_master_does_not_call_a_live_node_lost() -> None:
+    """The loop wakes 0.4 s late: the heartbeat that came meanwhile is read only after the first check."""
+    net, clock = canopen.Network(), Clock()
+    w = HeartbeatWatcher(net, {5: 0.3}, clock=clock)
+    w.arm()
+    net.notify(0x705, bytearray(b"\x05"), 0.0)
+    clock.t += 0.4
+    assert w.check(clock.t) == []  # overdue by the clock, not yet confirmed
+    net.notify(0x705, bytearray(b"\x05"), 0.0)  # the notifier catches up
+    clock.t += 0.02
+    assert w.check(clock.t) == []
+    clock.t += 0.4  # now silent for real: overdue twice
+    assert w.check(clock.t) == [] and len(w.check(clock.t + 0.02)) == 1
 
 
 def test_boot_up_mid_run_is_a_fault_but_not_before_arming() -> None:
