@@ -1,7 +1,8 @@
 """A canopen Network on a bus opened with the users' conventions, with an optional trace.
 
-There is exactly one python-can Notifier per bus (the network's); the trace recorder is added to it
-and every frame the master sends goes through ``send_message``, so the trace holds both directions.
+There is exactly one python-can Notifier per bus (the network's; none on the in-process lock-step bus,
+which calls the same listeners in the sender's thread); the trace recorder is one of its listeners and
+every frame the master sends goes through ``send_message``, so the trace holds both directions.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from pathlib import Path
 import can
 import canopen
 
+from .inprocess import connect
 from .open import open_bus
 from .settings import BusSettings
 from .trace import TraceRecorder
@@ -50,5 +52,5 @@ def connect_network(settings: BusSettings, trace_path: str | Path | None = None)
         bus.shutdown()
         raise
     net = BenchNetwork(bus, settings, trace)
-    net.connect()
+    connect(net)
     return net

@@ -6,6 +6,7 @@ import errno
 
 import can
 
+from .inprocess import INTERFACE, InProcessBus
 from .settings import BusSettings
 
 
@@ -37,6 +38,10 @@ def _explain(settings: BusSettings, exc: BaseException) -> str:
 def open_bus(settings: BusSettings) -> can.BusABC:
     """A connected python-can bus for ``settings``, or ``BusOpenError`` with a one-line reason."""
     try:
+        if settings.interface == INTERFACE:
+            kwargs = settings.bus_kwargs()
+            del kwargs["interface"]
+            return InProcessBus(**kwargs)
         return can.Bus(**settings.bus_kwargs())
     except (can.CanError, OSError, ValueError, TypeError, ImportError, NotImplementedError) as exc:
         raise BusOpenError(_explain(settings, exc)) from exc

@@ -26,6 +26,7 @@ from typing import Protocol
 import can
 import numpy as np
 
+from ..bus.inprocess import connect
 from ..config import Profile, Scenario
 from ..config.scenario import Fault
 from ..devices import epos4_objects as eo
@@ -172,7 +173,7 @@ class SimulatedPlant:
     # ---------------------------------------------------------------- life cycle
     def start(self) -> SimulatedPlant:
         """Attach to the bus, boot every device (boot-up frames), start the ticker thread."""
-        self.network.connect()
+        connect(self.network)
         self._wall0 = time.monotonic()
         for drive in self.drives.values():
             drive.boot()

@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from ..bus import BusSettings
+from ..bus.inprocess import INTERFACE as INPROCESS
 from ..bus.load import MAX_LOAD, bus_load, max_rate_hz
 from ..bus.open import BusOpenError, open_bus
 from ..config import load_profile, load_scenario
@@ -98,9 +99,11 @@ def _vcan_available(channel: str) -> bool:
     return channel.startswith("vcan") and Path(f"/sys/class/net/{channel}").exists()
 
 
-def sim_bus_settings(requested: BusSettings) -> BusSettings:
+def sim_bus_settings(requested: BusSettings, lockstep: bool = False) -> BusSettings:
     """Where the simulated plant lives: on vcan when SocketCAN is there (the kernel's CAN path is
-    exercised), else on python-can's in-process virtual bus with a channel of its own."""
+    exercised), else in this process on a channel of its own: python-can's virtual bus in real time (a
+    notifier thread at each end, like a wire), the in-process bus in lock-step (bus/inprocess.py: the
+    same frames handed over in the sender's thread)."""
     if requested.interface == "socketcan" and requested.channel.startswith("vcan") and _vcan_available(
         requested.channel
     ):
@@ -108,9 +111,12 @@ def sim_bus_settings(requested: BusSettings) -> BusSettings:
     if requested.interface == "socketcan" and Path("/sys/class/net/vcan0").exists():
         return BusSettings(interface="socketcan", channel="vcan0", bitrate=requested.bitrate,
                            origin={"interface": "simulated plant", "channel": "vcan0 exists"})
-    if requested.interface == "virtual":
+    if requested.interface in ("virtual", INPROCESS):
         return requested
     channel = f"crawlerbench-sim-{os.getpid()}-{time.monotonic_ns()}"
+    if lockstep:
+        return BusSettings(interface=INPROCESS, channel=channel, bitrate=requested.bitrate,
+                           origin={"interface": "simulated plant, lock-step (no SocketCAN)", "channel": "generated"})
     return BusSettings(interface="virtual", channel=channel, bitrate=requested.bitrate,
                        origin={"interface": "simulated plant (no SocketCAN)", "channel": "generated"})
 
@@ -209,7 +215,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
     master_bus = requested
     sim_plant = None
     if plant_kind == "sim":
-        master_bus = sim_bus_settings(requested)
+        master_bus = sim_bus_settings(requested, lockstep=opts.fast)
         from ..sim.plant import SimulatedPlant
 
         sim_plant = SimulatedPlant(profile, opts.setup, scenario, open_bus(master_bus), fast=opts.fast,

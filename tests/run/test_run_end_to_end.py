@@ -4,6 +4,7 @@ checked against a hand computation from signals.csv, and the files a run leaves 
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -40,7 +41,7 @@ def test_every_setup_and_controller_on_nom_lock_step(tmp_path, setup, ctrl):
     rec = result.record
     assert rec["stop_reason"] == "completed" and result.exit_code == 0
     assert rec["setup"] == setup and rec["controller"] == ctrl and rec["scenario"] == "nom"
-    assert rec["plant"] == "sim" and rec["bus"]["interface"] == "virtual"
+    assert rec["plant"] == "sim" and rec["bus"]["interface"] == "inprocess"  # lock-step: bus/inprocess.py
     assert rec["rate_hz"] == 50.0 and rec["duration_s"] == 3.0 and rec["cycles"] == 150
     sig = read_signals(result.out_dir / "signals.csv")
     assert sig["cycle"].size == 150
@@ -97,3 +98,20 @@ def test_run_leaves_record_signals_trace_and_plots(tmp_path):
     for key in ("software", "profile", "scenario_file", "verdict", "stop_reason", "loop", "metrics"):
         assert key in rec
     assert len(rec["profile"]["sha256"]) == 64
+
+
+def test_lock_step_on_the_in_process_bus_equals_lock_step_on_the_virtual_bus(tmp_path):
+    """Handing frames over in the sender's thread changes who runs them, not what is on the wire: the same
+    seeded trial gives the same signals, frame for frame, as on python-can's threaded virtual bus."""
+    from crawlerbench.bus import BusSettings
+
+    fast, _ = run_sim(tmp_path / "inprocess", ctrl="slip", duration_s=2.0)
+    ch = f"cb-equal-{os.getpid()}"
+    slow, _ = run_sim(tmp_path / "virtual", ctrl="slip", duration_s=2.0,
+                      bus=BusSettings(interface="virtual", channel=ch, bitrate=1_000_000))
+    assert fast.record["bus"]["interface"] == "inprocess" and slow.record["bus"]["interface"] == "virtual"
+    a, b = read_signals(fast.out_dir / "signals.csv"), read_signals(slow.out_dir / "signals.csv")
+    for col in a:
+        if col != "lateness_ms":
+            assert np.array_equal(a[col], b[col]), col
+    assert fast.record["metrics"] == slow.record["metrics"]
