@@ -126,6 +126,14 @@ class SlipParams(Strict):
         ),
         description="decay of the torque offset kept at a supervisor hand-over (no torque jump)",
     )
+    rate_filter_time_s: Sourced[NonNegativeFloat] = Field(
+        default_factory=lambda: Sourced[float](
+            value=0.05,
+            source="estimate: complementary filter of IMU rate vs slowest wheel for the slip estimate; "
+                   "0.05 s removes the Table 1 gyro noise and the 43 Hz sample-and-hold lag (paper silent)",
+        ),
+        description="time constant of the crawler-rate filter behind the slip estimate; 0 uses the raw IMU rate",
+    )
 
     @model_validator(mode="after")
     def _hysteresis(self) -> SlipParams:

@@ -40,6 +40,7 @@ def slip_law_params(profile: Profile, switching: str | None = None) -> SlipLawPa
         switching=switching or s.switching,
         boundary_layer=s.boundary_layer.value,
         transfer_time_s=s.transfer_time_constant_s.value,
+        rate_filter_time_s=s.rate_filter_time_s.value,
     )
 
 

@@ -92,6 +92,8 @@ controllers:
     supervisor_off: {value: 0.05, source: "paper: Eq. 14"}
     switching: sign
     boundary_layer: {value: 0.05, source: "estimate: slip-error width of the saturation band (boundary switching only); 0.02 is narrower than the discrete loop tolerates on wheel 2 (rho/phi vs R_w*dF/dlambda at 50 Hz) and lost surface range, 0.05 keeps the sign law's range with a third of its chattering (docs/results.md)"}
+    transfer_time_constant_s: {value: 0.04, source: "estimate: bumpless hand-over PID <-> slip law, two 50 Hz samples (paper silent)"}
+    rate_filter_time_s: {value: 0.05, source: "estimate: complementary filter of the IMU rate against the slowest wheel for the slip estimate; 0.05 s removes the Table 1 gyro noise and the 43 Hz sample-and-hold lag that trip the 0.10 supervisor on a wheel that does not slip (paper silent; docs/slip-controller.md)"}
 
 can:
   interface: socketcan

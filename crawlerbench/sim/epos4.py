@@ -86,6 +86,27 @@ def _error_register_bits(code: int) -> int:
     return bits
 
 
+@dataclass(frozen=True)
+class _Tpdo:
+    """One TPDO as configured: number 0..3, COB-ID word (bit 31 = invalid), transmission type, inhibit, map."""
+
+    number: int
+    cob: int
+    trans_type: int
+    inhibit_s: float
+    entries: tuple[tuple[int, int, int], ...]
+
+
+@dataclass(frozen=True)
+class _PdoConfig:
+    """The drive's PDO objects decoded: valid RPDO COB-ID -> number, synchronous?, maps; the TPDOs."""
+
+    rpdo_by_cob: dict[int, int]
+    rpdo_sync: tuple[bool, ...]
+    rpdo_maps: tuple[tuple[tuple[int, int, int], ...], ...]
+    tpdos: tuple[_Tpdo, ...]
+
+
 class SimulatedEpos4:
     """One EPOS4 at ``node_id`` driving wheel ``drivetrain`` (1..3). ``driven=False``: motor decoupled."""
 
@@ -125,6 +146,7 @@ class SimulatedEpos4:
         self._hb_next = 0.0
         self._consumers: dict[int, tuple[int, float]] = {}  # sub -> (producer id, timeout s)
         self._hb_seen: dict[int, float | None] = {}  # producer id -> last heartbeat (monotonic) or None
+        self._pdo: _PdoConfig | None = None  # decoded 0x1400-0x1A03, rebuilt after any write there
         self._attach()
 
     # ---------------------------------------------------------------- wiring
@@ -192,6 +214,8 @@ class SimulatedEpos4:
     def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """Validate and apply a write (SDO or RPDO); raising SdoAbortedError rejects it."""
         value = od.decode_raw(data)
+        if eo.RPDO_COMM <= index <= eo.TPDO_MAP + 3:
+            self._pdo = None  # stored after this callback returns: decoded again on next use
         if eo.RPDO_COMM <= index <= eo.RPDO_COMM + 3 or eo.TPDO_COMM <= index <= eo.TPDO_COMM + 3:
             self._check_comm_write(index, subindex, value)
             if index <= eo.RPDO_COMM + 3 and subindex == 1:
@@ -337,6 +361,7 @@ class SimulatedEpos4:
         for index in list(store):
             if application or index < 0x2000:
                 del store[index]
+        self._pdo = None
         for producer in list(self._hb_seen):
             self.network.unsubscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
         self._consumers.clear()
@@ -414,9 +439,9 @@ class SimulatedEpos4:
                     self._hb_seen[producer] = None  # re-armed by the next heartbeat
                     self.communication_lost()
             if self.nmt_state == NMT_OPERATIONAL:
-                for n in range(4):
-                    if self._tpdo_trans_type(n) >= 254:
-                        self._send_tpdo(n, only_if_changed=True, now=now)
+                for tpdo in self._pdo_config().tpdos:
+                    if tpdo.trans_type >= 254:
+                        self._send_tpdo(tpdo, only_if_changed=True, now=now)
 
     def communication_lost(self) -> None:
         """Heartbeat consumer timeout: EMCY 0x8130, then the action of 0x6007 (3 = quick stop)."""
@@ -459,12 +484,26 @@ class SimulatedEpos4:
             self._raise_error(code, emit=True)
 
     # ---------------------------------------------------------------- PDOs
-    def _rpdo_number(self, can_id: int) -> int | None:
-        for n in range(4):
-            cob = self.raw(eo.RPDO_COMM + n, 1)
-            if not cob & PDO_INVALID and (cob & 0x7FF) == can_id:
-                return n
-        return None
+    def _pdo_config(self) -> _PdoConfig:
+        """The PDO communication and mapping objects decoded once (the SYNC path reads them every cycle)."""
+        cfg = self._pdo
+        if cfg is None:
+            rpdo_by_cob: dict[int, int] = {}
+            rpdo_sync: list[bool] = []
+            rpdo_maps: list[tuple[tuple[int, int, int], ...]] = []
+            for n in range(4):
+                cob = self.raw(eo.RPDO_COMM + n, 1)
+                if not cob & PDO_INVALID:
+                    rpdo_by_cob.setdefault(cob & 0x7FF, n)
+                rpdo_sync.append(self.raw(eo.RPDO_COMM + n, 2) <= 240)
+                rpdo_maps.append(tuple(self.mapping(eo.RPDO_MAP + n)))
+            tpdos = tuple(
+                _Tpdo(n, self.raw(eo.TPDO_COMM + n, 1), int(self.raw(eo.TPDO_COMM + n, 2)),
+                      self.raw(eo.TPDO_COMM + n, 3) * 100e-6, tuple(self.mapping(eo.TPDO_MAP + n)))
+                for n in range(4)
+            )
+            cfg = self._pdo = _PdoConfig(rpdo_by_cob, tuple(rpdo_sync), tuple(rpdo_maps), tpdos)
+        return cfg
 
     def _on_rpdo_frame(self, can_id: int, data: bytes, timestamp: float) -> None:
         if self.silent:
@@ -472,17 +511,18 @@ class SimulatedEpos4:
         with self.lock:
             if self.nmt_state != NMT_OPERATIONAL:
                 return
-            n = self._rpdo_number(can_id)
+            cfg = self._pdo_config()
+            n = cfg.rpdo_by_cob.get(can_id)
             if n is None:
                 return
-            if self.raw(eo.RPDO_COMM + n, 2) <= 240:
+            if cfg.rpdo_sync[n]:
                 self._sync_rpdo[n] = bytes(data)
             else:
                 self._apply_rpdo(n, bytes(data))
         self._after_state_change()
 
     def _apply_rpdo(self, n: int, data: bytes) -> None:
-        entries = self.mapping(eo.RPDO_MAP + n)
+        entries = self._pdo_config().rpdo_maps[n]
         if sum(bits for _, _, bits in entries) > 8 * len(data):
             self.emcy(EMCY_PDO_LENGTH)
             return
@@ -500,29 +540,25 @@ class SimulatedEpos4:
             with contextlib.suppress(SdoAbortedError):  # an invalid value in a PDO: the last valid one stays
                 self.node.set_data(index, sub, chunk)
 
-    def _tpdo_trans_type(self, n: int) -> int:
-        return int(self.raw(eo.TPDO_COMM + n, 2))
-
-    def _tpdo_data(self, n: int) -> bytes:
+    def _tpdo_data(self, tpdo: _Tpdo) -> bytes:
         out = bytearray()
-        for index, sub, bits in self.mapping(eo.TPDO_MAP + n):
+        for index, sub, bits in tpdo.entries:
             out += self.node.get_data(index, sub)[: bits // 8]
         return bytes(out)
 
-    def _send_tpdo(self, n: int, only_if_changed: bool, now: float | None = None) -> None:
-        cob = self.raw(eo.TPDO_COMM + n, 1)
-        if cob & PDO_INVALID:
+    def _send_tpdo(self, tpdo: _Tpdo, only_if_changed: bool, now: float | None = None) -> None:
+        if tpdo.cob & PDO_INVALID:
             return
-        data = self._tpdo_data(n)
+        n = tpdo.number
+        data = self._tpdo_data(tpdo)
         if only_if_changed and self._last_tpdo.get(n) == data:
             return
         if now is not None:
-            inhibit_s = self.raw(eo.TPDO_COMM + n, 3) * 100e-6
-            if now - self._last_tpdo_time[n] < inhibit_s:
+            if now - self._last_tpdo_time[n] < tpdo.inhibit_s:
                 return
             self._last_tpdo_time[n] = now
         self._last_tpdo[n] = data
-        self.send(cob & 0x7FF, data)
+        self.send(tpdo.cob & 0x7FF, data)
 
     def on_sync(self) -> None:
         """SYNC: latch synchronous RPDOs, then send TPDOs due by transmission type (0, 1..240)."""
@@ -533,15 +569,15 @@ class SimulatedEpos4:
                 return
             for n in sorted(self._sync_rpdo):
                 self._apply_rpdo(n, self._sync_rpdo.pop(n))
-            for n in range(4):
-                tt = self._tpdo_trans_type(n)
+            for tpdo in self._pdo_config().tpdos:
+                tt = tpdo.trans_type
                 if tt == 0:
-                    self._send_tpdo(n, only_if_changed=True)
+                    self._send_tpdo(tpdo, only_if_changed=True)
                 elif tt <= 240:
-                    self._sync_count[n] += 1
-                    if self._sync_count[n] >= tt:
-                        self._sync_count[n] = 0
-                        self._send_tpdo(n, only_if_changed=False)
+                    self._sync_count[tpdo.number] += 1
+                    if self._sync_count[tpdo.number] >= tt:
+                        self._sync_count[tpdo.number] = 0
+                        self._send_tpdo(tpdo, only_if_changed=False)
         self._after_state_change()
 
     def _after_state_change(self) -> None:

@@ -153,3 +153,23 @@ def test_slip_controller_nan_measurement_never_gives_nan_torque() -> None:
         assert np.all(np.isfinite(out.torque_nm))
         assert out.fault.tolist() == [True, False]
         assert np.all(out.torque_nm[0] == 0.0)
+
+
+def test_slip_estimate_filter_comes_from_the_profile(tmp_path) -> None:
+    """rate_filter_time_s is a sourced profile value: 0 gives the slip estimate the raw IMU rate."""
+    import yaml
+
+    from crawlerbench.config import load_profile, load_scenario
+    from crawlerbench.config.loader import DEFAULT_PROFILE, resolve
+    from crawlerbench.control.factory import make_controller
+
+    scenario = load_scenario("nom").doc
+    assert make_controller("slip", load_profile().doc, "3wd", scenario).params.rate_filter_time_s == 0.05
+    doc = yaml.safe_load(resolve(DEFAULT_PROFILE, "profiles").read_text())
+    doc["controllers"]["slip"]["rate_filter_time_s"] = {"value": 0.0, "source": "estimate: test, raw rate"}
+    path = tmp_path / "raw-rate.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    ctrl = make_controller("slip", load_profile(path).doc, "3wd", scenario)
+    assert ctrl.params.rate_filter_time_s == 0.0
+    rate = np.array([0.031])
+    assert ctrl._filtered_rate(rate, np.full((1, 3), 0.5), 0.02)[0] == 0.031  # no filter: the IMU itself
