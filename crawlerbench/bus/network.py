@@ -12,7 +12,7 @@ from pathlib import Path
 import can
 import canopen
 
-from .inprocess import connect
+from .inprocess import InProcessBus, connect
 from .open import open_bus
 from .settings import BusSettings
 from .trace import TraceRecorder
@@ -27,10 +27,16 @@ class BenchNetwork(canopen.Network):
         super().__init__(bus)
         self.settings = settings
         self.trace = trace
+        # the in-process bus runs the receivers, and so their answers, inside send(): trace the frame first
+        self._answers_inside_send = isinstance(bus, InProcessBus)
         if trace is not None:
             self.listeners.append(trace)
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        if self.trace is not None and self._answers_inside_send:
+            self.trace.record_tx(can_id, bytes(data), remote)
+            super().send_message(can_id, data, remote)
+            return
         super().send_message(can_id, data, remote)
         if self.trace is not None:
             self.trace.record_tx(can_id, bytes(data), remote)

@@ -3,6 +3,7 @@ checked against a hand computation from signals.csv, and the files a run leaves 
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 
@@ -90,10 +91,20 @@ def test_run_leaves_record_signals_trace_and_plots(tmp_path):
     result = run_trial(opts)
     files = {p.name for p in result.out_dir.iterdir()}
     assert {"record.json", "signals.csv", "trace.log", "velocity.png", "slip.png", "torque.png"} <= files
-    ids = [m.arbitration_id for m in can.LogReader(result.out_dir / "trace.log")]
+    frames = list(can.LogReader(result.out_dir / "trace.log"))
+    ids = [m.arbitration_id for m in frames]
     assert ids.count(0x080) >= 50  # one SYNC per cycle
     for node in (5, 6, 7):
         assert 0x200 + node in ids and 0x180 + node in ids and 0x280 + node in ids
+    # wire order, also on the in-process bus that answers inside send(): each SYNC before the TPDOs it
+    # triggers, the RPDOs of a cycle before its SYNC, and the timestamps never step back
+    first_sync = ids.index(0x080)
+    assert all(ids.index(0x180 + n) > first_sync and ids.index(0x200 + n) < first_sync for n in (5, 6, 7))
+    syncs = [i for i, cid in enumerate(ids) if cid == 0x080]
+    for a, b in itertools.pairwise(syncs):
+        assert sorted(c for c in ids[a:b] if c in (0x185, 0x186, 0x187)) == [0x185, 0x186, 0x187], ids[a:b]
+    stamps = [m.timestamp for m in frames]
+    assert stamps == sorted(stamps)
     rec = result.record
     for key in ("software", "profile", "scenario_file", "verdict", "stop_reason", "loop", "metrics"):
         assert key in rec
