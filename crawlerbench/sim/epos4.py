@@ -146,6 +146,7 @@ class SimulatedEpos4:
         self._hb_next = 0.0
         self._consumers: dict[int, tuple[int, float]] = {}  # sub -> (producer id, timeout s)
         self._hb_seen: dict[int, float | None] = {}  # producer id -> last heartbeat (monotonic) or None
+        self._hb_late: set[int] = set()  # producers overdue at the previous tick
         self._pdo: _PdoConfig | None = None  # decoded 0x1400-0x1A03, rebuilt after any write there
         self._attach()
 
@@ -366,6 +367,7 @@ class SimulatedEpos4:
             self.network.unsubscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
         self._consumers.clear()
         self._hb_seen.clear()
+        self._hb_late.clear()
         self._sync_rpdo.clear()
         self._last_tpdo.clear()
         self._sync_count = [0, 0, 0, 0]
@@ -435,7 +437,15 @@ class SimulatedEpos4:
                 self._hb_next = max(self._hb_next + period_s, now - period_s)
             for producer, timeout_s in list(self._consumers.values()):
                 seen = self._hb_seen.get(producer)
-                if seen is not None and now - seen > timeout_s:
+                if seen is None or now - seen <= timeout_s:
+                    self._hb_late.discard(producer)
+                elif producer not in self._hb_late:
+                    # confirmed at the next tick: a plant process that wakes late finds its notifier
+                    # thread behind, and a heartbeat not yet read is no lost master (firmware does not
+                    # stall); the drive then stops one tick (2 ms by default) after the timeout
+                    self._hb_late.add(producer)
+                else:
+                    self._hb_late.discard(producer)
                     self._hb_seen[producer] = None  # re-armed by the next heartbeat
                     self.communication_lost()
             if self.nmt_state == NMT_OPERATIONAL:

@@ -269,3 +269,26 @@ def test_rpdo_moved_to_another_cob_id_and_remapped_is_decoded(bench, profile):
     assert drive.applied_torque_permille == 640, "a synchronous RPDO waits for the SYNC"
     sync(net, 1)
     assert wait_until(lambda: drive.applied_torque_permille == -320)
+
+
+def test_heartbeat_consumer_confirms_a_timeout_on_the_next_tick(profile, nom):
+    """A plant whose ticker wakes late must not call the master lost for a heartbeat its notifier has not
+    read yet: the timeout stands only if it still holds at the next tick."""
+    plant = make_plant(profile, nom, unique_channel(), fast=True)  # not started: ticked by hand
+    try:
+        drive = plant.drive(5)
+        drive.boot()
+        drive._set_consumer(1, (1 << 16) | 100)  # the master (node 1), 100 ms
+        drive._on_heartbeat(0x701, b"\x05", 0.0)
+        time.sleep(0.15)
+        drive.tick(time.monotonic())  # late: 150 ms since the last heartbeat, once
+        drive._on_heartbeat(0x701, b"\x05", 0.0)  # the backlog is read
+        drive.tick(time.monotonic())
+        assert drive.status().error_code == 0
+        time.sleep(0.15)  # now the master is silent for real
+        drive.tick(time.monotonic())
+        assert drive.status().error_code == 0
+        drive.tick(time.monotonic())
+        assert drive.status().error_code == 0x8130
+    finally:
+        plant.bus.shutdown()
