@@ -66,8 +66,9 @@ REALTIME_ARGS = ("--no-realtime",) if IN_VM else ()
 # status file's 50 ms sampling; in the emulated VM at 20 Hz 0.32-0.34 s were seen on top of the 0.3 s timeout.
 MARGIN_S = 0.6 if IN_VM else 0.2
 # The master stamps the frames it sends with time.time() after send(), the kernel stamps received ones, which
-# its notifier hands to the trace later: in the VM by up to ~0.1 s (seen: 93 ms during bring-up).
-REORDER_TOLERANCE_S = 0.2 if IN_VM else 0.02
+# its notifier hands to the trace later, after a backlog when the main thread starves it of the GIL during
+# bring-up: in the VM 93 ms seen, and 676 ms with the host's other core busy; on a real kernel a few ms.
+REORDER_TOLERANCE_S = 1.0 if IN_VM else 0.1
 # In the VM the master's best-effort 0x1016:01 = 0 after the stop (one SDO, 0.1 s, no retry) may time out:
 # the stop itself is confirmed by statusword; such a drive's consumer then trips once the master is gone.
 NOT_CLEARED = "heartbeat consumer 0x1016:01 not cleared"
