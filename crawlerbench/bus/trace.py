@@ -50,10 +50,26 @@ class TraceRecorder(can.Listener):
         self.error: str | None = None
 
     def on_message_received(self, msg: can.Message) -> None:
-        """Write one frame; a writer failure stops the trace (``error``), never the bus's notifier."""
-        if self._drop_channel and msg.channel is not None:
+        """Write one received frame; a writer failure stops the trace (``error``), never the bus's notifier.
+
+        Marked received (``R``) whatever python-can says: its SocketCAN backend calls a frame from another
+        socket on this host (every frame on vcan0, or a second process on can0) "sent", because the kernel
+        flags local origin; the master's own frames come through ``record_tx`` instead."""
+        if not msg.is_rx or (self._drop_channel and msg.channel is not None):
             msg = copy.copy(msg)
-            msg.channel = None
+            msg.is_rx = True
+            if self._drop_channel:
+                msg.channel = None
+        self._write(msg)
+
+    def record_tx(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        """Write one frame the master sends (``T``)."""
+        self._write(can.Message(
+            timestamp=time.time(), arbitration_id=can_id, data=data, is_extended_id=can_id > 0x7FF,
+            is_remote_frame=remote, is_rx=False,
+        ))
+
+    def _write(self, msg: can.Message) -> None:
         with self._lock:
             if self._closed:
                 return
@@ -63,13 +79,6 @@ class TraceRecorder(can.Listener):
             except Exception as exc:  # a dead notifier thread would silence the whole bench
                 self.error = f"{self.path}: trace stopped after {self.frames} frames: {exc}"
                 self._closed = True
-
-    def record_tx(self, can_id: int, data: bytes, remote: bool = False) -> None:
-        msg = can.Message(
-            timestamp=time.time(), arbitration_id=can_id, data=data, is_extended_id=can_id > 0x7FF,
-            is_remote_frame=remote, is_rx=False,
-        )
-        self.on_message_received(msg)
 
     def stop(self) -> None:
         with self._lock:

@@ -17,13 +17,15 @@ def test_rx_and_tx_frames_round_trip(tmp_path: Path, suffix: str) -> None:
     rec.on_message_received(can.Message(arbitration_id=0x185, data=b"\x37\x12\x0a\x00\x00", channel="bench-987654321"))
     rec.record_tx(0x080, b"")
     rec.record_tx(0x205, b"\x0f\x00\xee\x00\x0a")
+    # python-can's SocketCAN calls a frame from another socket on this host (all of vcan0) "not rx"
+    rec.on_message_received(can.Message(arbitration_id=0x285, data=b"\x00" * 8, is_rx=False))
     rec.stop()
-    assert rec.error is None and rec.frames == 3
+    assert rec.error is None and rec.frames == 4
     msgs = list(can.LogReader(str(rec.path)))
     assert [(m.arbitration_id, bytes(m.data)) for m in msgs] == [
-        (0x185, b"\x37\x12\x0a\x00\x00"), (0x080, b""), (0x205, b"\x0f\x00\xee\x00\x0a")]
+        (0x185, b"\x37\x12\x0a\x00\x00"), (0x080, b""), (0x205, b"\x0f\x00\xee\x00\x0a"), (0x285, b"\x00" * 8)]
     if suffix in (".log", ".blf"):
-        assert [m.is_rx for m in msgs] == [True, False, False]
+        assert [m.is_rx for m in msgs] == [True, False, False, True]  # received, sent, sent, received
 
 
 class _Broken:

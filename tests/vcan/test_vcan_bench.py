@@ -394,6 +394,10 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     lines = trace.read_text().splitlines()
     assert len(frames) == len(lines) > 0
     assert all(m.channel == vcan_channel for m in frames)
+    # direction: the master's frames T, the drives' and IMU's R (python-can calls every vcan0 frame local)
+    sent_ids = (0x080, MASTER_HEARTBEAT_ID, *(0x200 + n for n in NODES))
+    assert all(not m.is_rx for m in frames if m.arbitration_id in sent_ids)
+    assert all(m.is_rx for m in frames if m.arbitration_id in (IMU_ID, *(0x180 + n for n in NODES)))
     plan = TracePlan(
         node_ids=NODES, sync_period_s=PERIOD_S, imu_id=IMU_ID, imu_dlc=6,
         sync_tolerance=0.15,  # the mean over bring-up (paced cycles), the trial and the safe stop, in the VM
