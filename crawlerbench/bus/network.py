@@ -12,7 +12,7 @@ from pathlib import Path
 import can
 import canopen
 
-from .inprocess import InProcessBus, connect
+from .inprocess import connect
 from .open import open_bus
 from .settings import BusSettings
 from .trace import TraceRecorder
@@ -27,19 +27,16 @@ class BenchNetwork(canopen.Network):
         super().__init__(bus)
         self.settings = settings
         self.trace = trace
-        # the in-process bus runs the receivers, and so their answers, inside send(): trace the frame first
-        self._answers_inside_send = isinstance(bus, InProcessBus)
         if trace is not None:
             self.listeners.append(trace)
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
-        if self.trace is not None and self._answers_inside_send:
-            self.trace.record_tx(can_id, bytes(data), remote)
-            super().send_message(can_id, data, remote)
-            return
-        super().send_message(can_id, data, remote)
+        """Trace the frame, then send it: its answers may be traced before send() returns (always on the
+        in-process bus, which runs the receivers inside send(); on a fast wire too), and a frame must stand
+        before its answers. A send that raises leaves the attempt in the trace; the caller gets the error."""
         if self.trace is not None:
             self.trace.record_tx(can_id, bytes(data), remote)
+        super().send_message(can_id, data, remote)
 
     def disconnect(self) -> None:
         try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import sys
 from collections.abc import Callable
 from typing import Any, NoReturn, TypeVar
@@ -65,6 +66,13 @@ def guarded(fn: F) -> F:
 def check_choice(value: str, choices: tuple[str, ...], option: str) -> str:
     if value not in choices:
         raise UserError(f"{option}: expected one of {', '.join(choices)}, found {value!r}")
+    return value
+
+
+def check_positive(value: float | None, option: str) -> float | None:
+    """A finite number > 0 (None passes: the option was not given)."""
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UserError(f"{option}: expected a number > 0, found {value!r}")
     return value
 
 

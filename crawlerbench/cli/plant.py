@@ -19,7 +19,7 @@ from ..sim.faults import describe, parse_fault_option
 from ..sim.occupancy import nodes_answering
 from ..sim.plant import SimulatedPlant
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
-from .common import EXIT_FAIL, UserError, check_setup, console, guarded, is_tty
+from .common import EXIT_FAIL, UserError, check_positive, check_setup, console, guarded, is_tty
 
 STATUS_PERIOD_TTY_S = 0.25
 STATUS_PERIOD_LOG_S = 5.0
@@ -53,8 +53,7 @@ def plant_command(
 ) -> None:
     """Impersonate the crawler's drives and IMU on a CAN bus so any master can drive it."""
     check_setup(setup)
-    if duration is not None and not duration > 0:
-        raise UserError(f"--duration: expected seconds > 0, found {duration:g}")
+    check_positive(duration, "--duration")
     if not 0.5 <= tick_ms <= 20:
         raise UserError(f"--tick-ms: expected milliseconds in 0.5..20, found {tick_ms:g}")
     try:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 import typer
 
 from ..bus.open import open_bus
 from ..config import load_profile
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
-from .common import UserError, console, guarded
+from .common import UserError, check_positive, console, guarded
 
 
 @guarded
@@ -25,10 +23,8 @@ def replay(
     """Send every frame of TRACE onto the bus with its recorded relative timing."""
     from ..identify.replay import TraceReadError, check_trace, replay_trace
 
-    if not (math.isfinite(speed) and speed > 0):
-        raise UserError(f"--speed: expected a number > 0, found {speed!r}")
-    if not (math.isfinite(max_gap_s) and max_gap_s > 0):
-        raise UserError(f"--max-gap: expected a number of seconds > 0, found {max_gap_s!r}")
+    check_positive(speed, "--speed")
+    check_positive(max_gap_s, "--max-gap")
     try:
         summary = check_trace(trace)
     except TraceReadError as exc:

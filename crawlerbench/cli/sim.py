@@ -13,13 +13,7 @@ from ..config import load_profile, load_scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..trial.metrics import metrics_of
 from ..trial.simulate import simulate
-from .common import UserError, check_choice, check_setup, console, guarded
-
-
-def _positive(value: float | None, option: str) -> float | None:
-    if value is not None and not (math.isfinite(value) and value > 0):
-        raise UserError(f"{option}: expected a number > 0, found {value!r}")
-    return value
+from .common import UserError, check_choice, check_positive, check_setup, console, guarded
 
 
 @guarded
@@ -37,8 +31,8 @@ def sim(
     """Run a controller on the crawler model in-process and print the Section 8 metrics."""
     check_setup(setup)
     check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
-    _positive(duration_s, "--duration")
-    _positive(rate_hz, "--rate")
+    check_positive(duration_s, "--duration")
+    check_positive(rate_hz, "--rate")
     if torque_nm is not None:
         if ctrl != "open-loop":
             raise UserError(f"--torque-nm: only applies to --ctrl open-loop, found --ctrl {ctrl}")

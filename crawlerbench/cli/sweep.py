@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import time
 
 import typer
@@ -13,7 +12,7 @@ from ..config import SETUP_NAMES, load_profile, load_scenario
 from ..control.factory import CONTROLLER_NAMES
 from ..control.slip import SWITCHING_NAMES
 from ..trial.sweep import SweepCriteria, default_grid, surface_limit
-from .common import UserError, check_choice, console, guarded
+from .common import UserError, check_choice, check_positive, console, guarded
 
 
 def _names(value: str, choices: tuple[str, ...], option: str) -> list[str]:
@@ -23,12 +22,6 @@ def _names(value: str, choices: tuple[str, ...], option: str) -> list[str]:
     for n in names:
         check_choice(n, choices, option)
     return list(dict.fromkeys(names))
-
-
-def _positive(value: float, option: str) -> float:
-    if not (math.isfinite(value) and value > 0):
-        raise UserError(f"{option}: expected a number > 0, found {value!r}")
-    return value
 
 
 @guarded
@@ -56,7 +49,7 @@ def sweep(
         check_choice(switching, SWITCHING_NAMES, "--switching")
     for v, opt in ((xi_min, "--xi-min"), (xi_max, "--xi-max"), (xi_step, "--xi-step"), (duration_s, "--duration"),
                    (settle_s, "--settle")):
-        _positive(v, opt)
+        check_positive(v, opt)
     if xi_max < xi_min:
         raise UserError(f"--xi-max: expected a value >= --xi-min ({xi_min:g}), found {xi_max:g}")
     if settle_s >= duration_s:

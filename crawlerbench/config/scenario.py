@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import string
+from collections.abc import Sequence
 from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -104,6 +105,16 @@ LIMIT_METRICS: dict[str, str] = {
     "energy_per_rad": "J/rad", "loop.lateness_p99_ms": "ms", "loop.lateness_max_ms": "ms", "loop.overruns": "-",
     "signals_lost": "-",
 }
+
+
+def held_value(points: Sequence[tuple[float, float]], t_s: float) -> float:
+    """A time schedule's value at ``t_s``: (at_s, value) pairs sorted by ``at_s``, piecewise constant as
+    every scenario schedule is, the first value before the first entry (1e-12 s guards float time)."""
+    value = points[0][1]
+    for at_s, v in points:
+        if t_s + 1e-12 >= at_s:
+            value = v
+    return value
 
 
 def _check_placeholders(text: str | None) -> str | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.scenario import held_value
 from .base import ControlOutput, Measurement, TorqueLimiter
 
 
@@ -31,13 +32,7 @@ class OpenLoop:
         self.batch = batch
 
     def torque_at(self, t_s: float) -> float:
-        if not self.schedule:
-            return self.torque_nm
-        value = self.schedule[0][1]
-        for at_s, torque in self.schedule:
-            if t_s + 1e-12 >= at_s:
-                value = torque
-        return value
+        return held_value(self.schedule, t_s) if self.schedule else self.torque_nm
 
     def update(self, m: Measurement, dt_s: float) -> ControlOutput:
         b = np.shape(m.crawler_rate_rad_s)[0]

@@ -15,7 +15,6 @@ from canopen.sdo.exceptions import SdoError
 
 from ..config.profile import Profile
 from . import epos4_objects as od
-from .watchers import NMT_STATES
 
 _SDO_UPLOAD_1000 = bytes([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0])
 
@@ -131,7 +130,7 @@ def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) ->
     for node_id in sorted(set(nmt) | set(types) | ({imu_id} if imu_frames else set())):
         node = ProbedNode(node_id=node_id, device_type=types.get(node_id), expected=expect.get(node_id))
         state = nmt.get(node_id)
-        node.nmt_state = NMT_STATES.get(state, f"0x{state:02X}") if state is not None else None
+        node.nmt_state = od.NMT_STATE_NAMES.get(state, f"0x{state:02X}") if state is not None else None
         if node_id in types:
             node.vendor_id = _read_u32(network, node_id, 1, read_timeout)
             node.product_code = _read_u32(network, node_id, 2, read_timeout)

@@ -16,10 +16,7 @@ from dataclasses import dataclass
 
 import canopen
 
-from .epos4_objects import COB_EMCY, COB_HEARTBEAT
-
-NMT_STATES = {0x00: "BOOTUP", 0x04: "STOPPED", 0x05: "OPERATIONAL", 0x7F: "PRE-OPERATIONAL"}
-NMT_OPERATIONAL = 0x05
+from .epos4_objects import COB_EMCY, COB_HEARTBEAT, NMT_OPERATIONAL
 
 _EMCY_RANGES: tuple[tuple[int, int, str], ...] = (  # (mask, value, meaning), most specific first
     (0xFFFF, 0x0000, "error reset / no error"),

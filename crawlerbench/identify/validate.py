@@ -19,6 +19,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from ..config.profile import Profile
+from ..config.scenario import held_value
 from ..model.plant import CrawlerPlant
 from ..model.surface import SurfaceSchedule
 from .rundata import RunData
@@ -62,15 +63,6 @@ class ValidationResult:
         }
 
 
-def _held(points: list[tuple[float, float]], t_s: float) -> float:
-    """Piecewise-constant schedule value at t_s (the first value before the first entry)."""
-    value = points[0][1]
-    for at_s, v in points:
-        if t_s + 1e-12 >= at_s:
-            value = v
-    return value
-
-
 def validate_run(run: RunData, profile: Profile | None = None,
                  torque: Literal["meas", "cmd"] = "meas") -> ValidationResult:
     """Replay the run's torques into the model built from ``profile`` (default: the run's)."""
@@ -101,7 +93,7 @@ def validate_run(run: RunData, profile: Profile | None = None,
         xi = schedule.evaluate(float(t[k]), plant.state.theta_rad)
         override = None
         if imposed is not None:  # the observer test imposes the traction (trial/simulate.py does the same)
-            override = np.full((1, 3), _held(imposed, float(t[k])))
+            override = np.full((1, 3), held_value(imposed, float(t[k])))
         out = plant.step(applied[None, :], float(t[k + 1] - t[k]), xi, traction_override_n=override)
         rate_m[k + 1] = out.state.theta_dot_rad_s[0]
         angle_m[k + 1] = out.state.theta_rad[0]

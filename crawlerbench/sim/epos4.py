@@ -26,20 +26,25 @@ from canopen.sdo import SdoAbortedError
 
 from ..config import Profile
 from ..devices import epos4_objects as eo
+from ..devices.epos4_objects import (
+    COB_NMT,
+    NMT_COMMAND_STATE,
+    NMT_INITIALISING,
+    NMT_OPERATIONAL,
+    NMT_PRE_OPERATIONAL,
+    NMT_RESET_COMMUNICATION,
+    NMT_RESET_NODE,
+    NMT_STATE_NAMES,
+    NMT_STOPPED,
+    nmt_command_for,
+)
 from .cia402 import Cia402, State
 from .epos4_od import SUPPORTED_MODES_EPOS4, build_object_dictionary
 from .wire import SimNetwork
 
-NMT_INITIALISING = 0
-NMT_STOPPED = 4
-NMT_OPERATIONAL = 5
-NMT_PRE_OPERATIONAL = 127
-NMT_NAMES = {0: "INITIALISING", 4: "STOPPED", 5: "OPERATIONAL", 127: "PRE-OPERATIONAL"}
-
 EMCY_HEARTBEAT_LOST = 0x8130  # life guard / heartbeat error
 EMCY_PDO_LENGTH = 0x8210  # PDO not processed due to length error
 EMCY_ERROR_RESET = 0x0000
-COB_NMT = 0x000
 PDO_INVALID = 0x80000000
 
 ABORT_VALUE_RANGE = 0x06090030
@@ -384,22 +389,14 @@ class SimulatedEpos4:
         self._hb_next = time.monotonic()
 
     def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
-        if len(data) < 2 or self.silent:
-            return
-        cmd, target = data[0], data[1]
-        if target not in (0, self.node_id):
+        cmd = nmt_command_for(self.node_id, data)
+        if cmd is None or self.silent:
             return
         with self.lock:
-            if cmd == 0x01:
-                self.nmt_state = NMT_OPERATIONAL
-            elif cmd == 0x02:
-                self.nmt_state = NMT_STOPPED
-            elif cmd == 0x80:
-                self.nmt_state = NMT_PRE_OPERATIONAL
-            elif cmd == 0x81:
-                self._reset(application=True)
-            elif cmd == 0x82:
-                self._reset(application=False)
+            if cmd in NMT_COMMAND_STATE:
+                self.nmt_state = NMT_COMMAND_STATE[cmd]
+            elif cmd in (NMT_RESET_NODE, NMT_RESET_COMMUNICATION):
+                self._reset(application=cmd == NMT_RESET_NODE)
 
     def _on_sdo_request(self, can_id: int, data: bytes, timestamp: float) -> None:
         if self.silent or self.nmt_state == NMT_STOPPED:
@@ -604,7 +601,7 @@ class SimulatedEpos4:
             return DriveStatus(
                 node_id=self.node_id,
                 drivetrain=self.drivetrain,
-                nmt_state=NMT_NAMES.get(self.nmt_state, str(self.nmt_state)),
+                nmt_state=NMT_STATE_NAMES.get(self.nmt_state, str(self.nmt_state)),
                 state=self.cia.state,
                 statusword=self.statusword,
                 mode_display=self.mode_display,

@@ -14,12 +14,17 @@ import threading
 from collections.abc import Callable
 
 from ..config.profile import ImuFraming
+from ..devices.epos4_objects import (
+    COB_NMT,
+    NMT_COMMAND_STATE,
+    NMT_OPERATIONAL,
+    NMT_PRE_OPERATIONAL,
+    NMT_RESET_COMMUNICATION,
+    NMT_RESET_NODE,
+    nmt_command_for,
+)
 from ..devices.imu_codec import encode_rate
 from .wire import SimNetwork
-
-NMT_PRE_OPERATIONAL = 127
-NMT_OPERATIONAL = 5
-NMT_STOPPED = 4
 
 
 class SimulatedImu:
@@ -48,7 +53,7 @@ class SimulatedImu:
         self._next_s: float | None = None
         self.heartbeat_s = heartbeat_s if self.canopen_node else 0.0
         self._hb_next = 0.0
-        network.subscribe(0x000, self._on_nmt)
+        network.subscribe(COB_NMT, self._on_nmt)
 
     def tick(self, now: float) -> None:
         """Wall-clock duty of a CANopen-style IMU: its heartbeat (so probes and watchers see it)."""
@@ -62,18 +67,12 @@ class SimulatedImu:
             self.network.send_from(0x700 + self.node_id, b"\x00", self.node_id)
 
     def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
-        if not self.canopen_node or len(data) < 2 or data[1] not in (0, self.node_id):
+        cmd = nmt_command_for(self.node_id, data)
+        if not self.canopen_node or cmd is None or self.network.gate.node_silent(self.node_id):
             return
-        if self.network.gate.node_silent(self.node_id):
-            return
-        cmd = data[0]
-        if cmd == 0x01:
-            self.nmt_state = NMT_OPERATIONAL
-        elif cmd == 0x02:
-            self.nmt_state = NMT_STOPPED
-        elif cmd == 0x80:
-            self.nmt_state = NMT_PRE_OPERATIONAL
-        elif cmd in (0x81, 0x82):
+        if cmd in NMT_COMMAND_STATE:
+            self.nmt_state = NMT_COMMAND_STATE[cmd]
+        elif cmd in (NMT_RESET_NODE, NMT_RESET_COMMUNICATION):
             self.boot()
 
     def poll(self, clock_s: float) -> None:

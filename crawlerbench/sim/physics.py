@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import Profile, Scenario
+from ..config.scenario import held_value
 from ..model.params import plant_params
 from ..model.plant import CrawlerPlant, PlantOutput
 from ..model.sensors import SensorModel, SensorSpec
@@ -51,11 +52,7 @@ class ModelPhysics:
     def _traction_override(self, t_s: float) -> np.ndarray | None:
         if self.traction_points is None:
             return None
-        value = self.traction_points[0][1]
-        for at_s, force in self.traction_points:
-            if t_s + 1e-12 >= at_s:
-                value = force
-        return np.full((1, 3), value)
+        return np.full((1, 3), held_value(self.traction_points, t_s))
 
     def step(self, torque_nm: np.ndarray, dt_s: float, scenario_t_s: float) -> None:
         """Hold ``torque_nm`` (3,) for ``dt_s``; ξ from the schedule at the step's start, as simulate.py does."""

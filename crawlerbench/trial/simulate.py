@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config import Profile, Scenario
-from ..config.scenario import Surface
+from ..config.scenario import Surface, held_value
 from ..control.base import Controller, Measurement, driven_mask
 from ..model.params import PlantParams, plant_params
 from ..model.plant import CrawlerPlant
@@ -71,14 +71,6 @@ _BATCHED = (
     "wheel_speed_rad_s", "wheel_speed_meas_rad_s", "slip", "smooth_slip", "torque_cmd_nm", "torque_meas_nm",
     "supervisor_on", "fault", "normal_force_n", "traction_n", "xi",
 )
-
-
-def _piecewise(points: list[tuple[float, float]], t_s: float) -> float:
-    value = points[0][1]
-    for at_s, v in points:
-        if t_s + 1e-12 >= at_s:
-            value = v
-    return value
 
 
 def simulate(
@@ -163,7 +155,7 @@ def simulate(
         fault[k] = ctrl.fault
         override = None
         if traction_pts is not None:
-            override = np.full((batch, 3), _piecewise(traction_pts, tk))
+            override = np.full((batch, 3), held_value(traction_pts, tk))
         res = plant.step(ctrl.torque_nm, dt, xi, traction_override_n=override)
         applied = res.torque_nm
         normal, traction, slip = res.normal_force_n, res.traction_n, res.slip

@@ -65,7 +65,7 @@ REALTIME_ARGS = ("--no-realtime",) if IN_VM else ()
 # The drives' reaction after the consumer timeout: the plant's 10 ms ticker, its notifier's backlog and the
 # status file's 50 ms sampling; in the emulated VM at 20 Hz 0.32-0.34 s were seen on top of the 0.3 s timeout.
 MARGIN_S = 0.6 if IN_VM else 0.2
-# The master stamps the frames it sends with time.time() after send(), the kernel stamps received ones, which
+# The master stamps the frames it sends with time.time() as it sends them, the kernel stamps received ones, which
 # its notifier hands to the trace later, after a backlog when the main thread starves it of the GIL during
 # bring-up: in the VM 93 ms seen, and 676 ms with the host's other core busy; on a real kernel a few ms.
 REORDER_TOLERANCE_S = 1.0 if IN_VM else 0.1
