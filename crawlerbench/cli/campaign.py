@@ -10,22 +10,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.prompt import Prompt
 from rich.text import Text
 
+from ..campaign.plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial
+from ..campaign.run import CampaignHooks, CampaignOptions, check_resume_matrix, prepare, run_campaign, trial_state
 from ..config import SETUP_NAMES, load_profile
 from ..control.factory import CONTROLLER_NAMES
-from ..trial.campaign import (
-    CAMPAIGN_FILE,
-    TRIALS_DIR,
-    CampaignError,
-    CampaignHooks,
-    CampaignOptions,
-    PlannedTrial,
-    check_resume_matrix,
-    prepare,
-    run_campaign,
-    trial_state,
-)
+from ..report.markdown import summary_markdown
 from ..trial.record import read_record
-from ..trial.report import summary_markdown
 from ..trial.steps import Prompter, StepRunner
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, check_choice, console, guarded

@@ -14,9 +14,9 @@ import typer
 from ..bus import open_bus
 from ..config import load_profile, load_scenario
 from ..config.scenario import FAULT_KINDS
+from ..devices.occupancy import nodes_answering
 from ..sim.cia402 import State
 from ..sim.faults import describe, parse_fault_option
-from ..sim.occupancy import nodes_answering
 from ..sim.plant import SimulatedPlant
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_FAIL, UserError, check_positive, check_setup, console, guarded, is_tty

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import typer
 
-from ..trial.report import ReportError, load, write_report
+from ..report.data import ReportError, load
+from ..report.write import write_report
 from .common import EXIT_FAIL, UserError, console, guarded
 
 

@@ -26,9 +26,10 @@ import numpy as np
 from ..bus.network import connect_network
 from ..bus.settings import BusSettings
 from ..config.profile import Profile
+from ..protocol.cobid import COB_NMT, COB_SYNC
+from ..protocol.nmt import NMT_START
 from .cia402 import Cia402Timeout, Goal, State
 from .epos4 import DriveError, DriveMismatchError, Epos4Drive
-from .epos4_objects import COB_SYNC
 from .imu import Imu
 from .watchers import Emcy, EmcyWatcher, HeartbeatWatcher, MasterHeartbeat
 
@@ -181,7 +182,7 @@ class Bench:
         for drive in self.drives:
             drive.configure(self.cycle_ms, self.heartbeat_scale)
         if self.profile.can.imu.kind == "canopen-tpdo":
-            self.network.send_message(0, bytes([0x01, self.profile.can.imu_node_id.value]))  # NMT start IMU
+            self.network.send_message(COB_NMT, bytes([NMT_START, self.profile.can.imu_node_id.value]))  # NMT start IMU
         self.started = True
         for drive in self.drives:
             drive.start()

@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import enum
 
-CW_DISABLE_VOLTAGE = 0x00
-CW_QUICK_STOP = 0x02
-CW_SHUTDOWN = 0x06
-CW_SWITCH_ON = 0x07
-CW_ENABLE_OPERATION = 0x0F
-CW_FAULT_RESET = 0x80
+from ..protocol.cia402 import (
+    CW_DISABLE_VOLTAGE,
+    CW_ENABLE_OPERATION,
+    CW_FAULT_RESET,
+    CW_QUICK_STOP,
+    CW_SHUTDOWN,
+    CW_SWITCH_ON,
+    SW_TARGET_FOLLOWED,
+    state_name,
+)
 
-SW_TARGET_FOLLOWED = 1 << 12  # CSx modes: "drive follows the command value"
-SW_WARNING = 1 << 7
+__all__ = ["SW_TARGET_FOLLOWED", "Cia402Machine", "Cia402Timeout", "Goal", "State", "decode_state"]
 
 
 class State(enum.Enum):
@@ -33,26 +36,23 @@ class State(enum.Enum):
     UNKNOWN = "unknown (no or undefined statusword)"
 
 
-_DECODE = (
-    (0x4F, 0x00, State.NOT_READY_TO_SWITCH_ON),
-    (0x4F, 0x40, State.SWITCH_ON_DISABLED),
-    (0x6F, 0x21, State.READY_TO_SWITCH_ON),
-    (0x6F, 0x23, State.SWITCHED_ON),
-    (0x6F, 0x27, State.OPERATION_ENABLED),
-    (0x6F, 0x07, State.QUICK_STOP_ACTIVE),
-    (0x4F, 0x0F, State.FAULT_REACTION_ACTIVE),
-    (0x4F, 0x08, State.FAULT),
-)
+_BY_NAME = {
+    "NOT READY TO SWITCH ON": State.NOT_READY_TO_SWITCH_ON,
+    "SWITCH ON DISABLED": State.SWITCH_ON_DISABLED,
+    "READY TO SWITCH ON": State.READY_TO_SWITCH_ON,
+    "SWITCHED ON": State.SWITCHED_ON,
+    "OPERATION ENABLED": State.OPERATION_ENABLED,
+    "QUICK STOP ACTIVE": State.QUICK_STOP_ACTIVE,
+    "FAULT REACTION ACTIVE": State.FAULT_REACTION_ACTIVE,
+    "FAULT": State.FAULT,
+}
 
 
 def decode_state(statusword: int | None) -> State:
     """The CiA 402 state a statusword reports (UNKNOWN for None or an undefined bit pattern)."""
     if statusword is None:
         return State.UNKNOWN
-    for mask, value, state in _DECODE:
-        if statusword & mask == value:
-            return state
-    return State.UNKNOWN
+    return _BY_NAME.get(state_name(statusword) or "", State.UNKNOWN)
 
 
 class Goal(enum.Enum):

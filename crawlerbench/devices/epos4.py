@@ -19,13 +19,12 @@ import canopen
 from canopen.sdo.exceptions import SdoError
 
 from ..config.profile import Profile
-from . import epos4_objects as od
+from ..protocol import cobid, nmt, pdo
+from ..protocol import objects as od
 from .cia402 import SW_TARGET_FOLLOWED, Cia402Machine, Goal, State
 from .units import DriveScaling
 
-_RPDO1 = struct.Struct("<Hhb")  # controlword, target torque ‰, modes of operation
-_TPDO1 = struct.Struct("<Hbh")  # statusword, modes display, torque actual ‰
-_TPDO2 = struct.Struct("<ii")  # position actual inc, velocity actual rpm
+_RPDO1, _TPDO1, _TPDO2 = pdo.RPDO1_STRUCT, pdo.TPDO1_STRUCT, pdo.TPDO2_STRUCT
 _U8, _I8, _U16, _I16, _U32 = (struct.Struct(f) for f in ("<B", "<b", "<H", "<h", "<I"))
 
 
@@ -125,7 +124,7 @@ class Epos4Drive:
         self.scaling = DriveScaling.from_profile(profile, setup)
         self.machine = Cia402Machine(node_id, transition_timeout_s)
         self.identity: DriveIdentityReport | None = None
-        self.rpdo_cob = od.COB_RPDO[0] + node_id
+        self.rpdo_cob = cobid.COB_RPDO[0] + node_id
         self.command_permille = 0
         self.streaming = False  # set once mode display 10 and bit 12 were confirmed
         self._t1: tuple[int, int, int, float] | None = None
@@ -135,8 +134,8 @@ class Epos4Drive:
         self._rx2_count = 0
         self._seen_rx1 = 0
         self.missed_cycles = 0
-        network.subscribe(od.COB_TPDO[0] + node_id, self._on_tpdo1)
-        network.subscribe(od.COB_TPDO[1] + node_id, self._on_tpdo2)
+        network.subscribe(cobid.COB_TPDO[0] + node_id, self._on_tpdo1)
+        network.subscribe(cobid.COB_TPDO[1] + node_id, self._on_tpdo2)
 
     # ---- set-up (SDO) -------------------------------------------------------------------------
     def _upload(self, index: int, sub: int, fmt: struct.Struct, text: str) -> int:
@@ -173,7 +172,7 @@ class Epos4Drive:
             increments_per_rev=report.encoder_increments_per_rev, limit_nm=self.scaling.limit_nm,
         )
 
-    def _map_pdo(self, comm: int, mapping: int, cob_id: int, entries: tuple[od.MappedObject, ...] | None) -> None:
+    def _map_pdo(self, comm: int, mapping: int, cob_id: int, entries: tuple[pdo.MappedObject, ...] | None) -> None:
         self._download(comm, 1, _U32, cob_id | 0x80000000, "PDO COB-ID, disabled")
         if entries is None:
             return
@@ -181,13 +180,13 @@ class Epos4Drive:
         for i, entry in enumerate(entries, start=1):
             self._download(mapping, i, _U32, entry.mapping_entry, "PDO mapping entry")
         self._download(mapping, 0, _U8, len(entries), "PDO mapping count")
-        self._download(comm, 2, _U8, od.TRANSMISSION_SYNC_EVERY, "PDO transmission type")
+        self._download(comm, 2, _U8, pdo.TRANSMISSION_SYNC_EVERY, "PDO transmission type")
         self._download(comm, 1, _U32, cob_id, "PDO COB-ID, enabled")
 
     def configure(self, cycle_ms: int, heartbeat_scale: float = 1.0) -> None:
         """Pre-operational set-up: heartbeats, cycle time, CST, the PDO plan; other PDOs disabled."""
         can_cfg = self.profile.can
-        self.node.nmt.send_command(0x80)  # enter pre-operational
+        self.node.nmt.send_command(nmt.NMT_ENTER_PRE_OPERATIONAL)
         self._download(od.PRODUCER_HEARTBEAT, 0, _U16, round(can_cfg.drive_heartbeat_ms.value), "heartbeat producer")
         timeout_ms = min(0xFFFF, round(can_cfg.drive_consumer_timeout_ms.value * heartbeat_scale))
         consumer = (can_cfg.master_node_id.value << 16) | timeout_ms
@@ -197,20 +196,20 @@ class Epos4Drive:
         self._download(od.INTERPOLATION_PERIOD, 1, _U8, cycle_ms, "interpolation period ms")
         self._download(od.MODES_OF_OPERATION, 0, _I8, od.MODE_CST, "modes of operation")
         n = self.node_id
-        self._map_pdo(od.RPDO_COMM, od.RPDO_MAP, od.COB_RPDO[0] + n, od.RPDO1)
+        self._map_pdo(od.RPDO_COMM, od.RPDO_MAP, cobid.COB_RPDO[0] + n, pdo.RPDO1)
         for k in (1, 2, 3):
-            self._map_pdo(od.RPDO_COMM + k, od.RPDO_MAP + k, od.COB_RPDO[k] + n, None)
-        self._map_pdo(od.TPDO_COMM, od.TPDO_MAP, od.COB_TPDO[0] + n, od.TPDO1)
-        self._map_pdo(od.TPDO_COMM + 1, od.TPDO_MAP + 1, od.COB_TPDO[1] + n, od.TPDO2)
+            self._map_pdo(od.RPDO_COMM + k, od.RPDO_MAP + k, cobid.COB_RPDO[k] + n, None)
+        self._map_pdo(od.TPDO_COMM, od.TPDO_MAP, cobid.COB_TPDO[0] + n, pdo.TPDO1)
+        self._map_pdo(od.TPDO_COMM + 1, od.TPDO_MAP + 1, cobid.COB_TPDO[1] + n, pdo.TPDO2)
         for k in (2, 3):
-            self._map_pdo(od.TPDO_COMM + k, od.TPDO_MAP + k, od.COB_TPDO[k] + n, None)
+            self._map_pdo(od.TPDO_COMM + k, od.TPDO_MAP + k, cobid.COB_TPDO[k] + n, None)
 
     def start(self) -> None:
         """NMT start: PDOs flow from the next SYNC on."""
-        self.node.nmt.send_command(0x01)
+        self.node.nmt.send_command(nmt.NMT_START)
 
     def enter_pre_operational(self) -> None:
-        self.node.nmt.send_command(0x80)
+        self.node.nmt.send_command(nmt.NMT_ENTER_PRE_OPERATIONAL)
 
     def release_master_watch(self, timeout_s: float = 0.1) -> bool:
         """After a stop: 0x1016:01 = 0, so the silent master does not leave a heartbeat fault behind.
@@ -317,7 +316,7 @@ class Epos4Drive:
         )
 
     def close(self) -> None:
-        for cob, cb in ((od.COB_TPDO[0], self._on_tpdo1), (od.COB_TPDO[1], self._on_tpdo2)):
+        for cob, cb in ((cobid.COB_TPDO[0], self._on_tpdo1), (cobid.COB_TPDO[1], self._on_tpdo2)):
             if cob + self.node_id in self.network.subscribers:
                 self.network.unsubscribe(cob + self.node_id, cb)
         if self.node_id in self.network:

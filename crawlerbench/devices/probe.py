@@ -14,9 +14,9 @@ import canopen
 from canopen.sdo.exceptions import SdoError
 
 from ..config.profile import Profile
-from . import epos4_objects as od
-
-_SDO_UPLOAD_1000 = bytes([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0])
+from ..protocol import cobid, nmt
+from ..protocol import objects as od
+from ..protocol.sdo import UPLOAD_DEVICE_TYPE
 
 
 @dataclass
@@ -60,8 +60,8 @@ class _Listener:
         self.imu_frames = 0
         self._subs: list[tuple[int, object]] = []
         for n in range(1, 128):
-            self._sub(od.COB_HEARTBEAT + n, self._on_heartbeat)
-            self._sub(od.COB_SDO_TX + n, self._on_sdo)
+            self._sub(cobid.COB_HEARTBEAT + n, self._on_heartbeat)
+            self._sub(cobid.COB_SDO_TX + n, self._on_sdo)
         self._sub(imu_can_id, self._on_imu)
 
     def _sub(self, can_id: int, cb: object) -> None:
@@ -71,10 +71,10 @@ class _Listener:
     def _on_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if data:
             with self.lock:
-                self.nmt[can_id - od.COB_HEARTBEAT] = data[0] & 0x7F
+                self.nmt[can_id - cobid.COB_HEARTBEAT] = data[0] & 0x7F
 
     def _on_sdo(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        node_id = can_id - od.COB_SDO_TX
+        node_id = can_id - cobid.COB_SDO_TX
         value = None
         if len(data) == 8 and data[0] & 0xE0 == 0x40 and data[1:4] == b"\x00\x10\x00" and data[0] & 0x02:
             value = struct.unpack_from("<I", data, 4)[0]
@@ -93,7 +93,7 @@ class _Listener:
 
 
 def _read_u32(network: canopen.Network, node_id: int, sub: int, timeout_s: float) -> int | None:
-    client = canopen.sdo.SdoClient(od.COB_SDO_RX + node_id, od.COB_SDO_TX + node_id, canopen.ObjectDictionary())
+    client = canopen.sdo.SdoClient(cobid.COB_SDO_RX + node_id, cobid.COB_SDO_TX + node_id, canopen.ObjectDictionary())
     client.network = network
     client.RESPONSE_TIMEOUT = timeout_s
     client.MAX_RETRIES = 1  # one attempt; canopen 2.4.1 loops forever on 0
@@ -116,10 +116,10 @@ def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) ->
     listener = _Listener(network, can_cfg.imu.can_id)
     try:
         for n in range(1, 128):
-            network.send_message(od.COB_SDO_RX + n, _SDO_UPLOAD_1000)
+            network.send_message(cobid.COB_SDO_RX + n, UPLOAD_DEVICE_TYPE)
         time.sleep(timeout_s)
         with listener.lock:
-            nmt = dict(listener.nmt)
+            nmt_states = dict(listener.nmt)
             types = dict(listener.device_type)
             imu_frames = listener.imu_frames
     finally:
@@ -127,17 +127,17 @@ def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) ->
     read_timeout = min(0.2, max(0.02, timeout_s / 5))
     result = ProbeResult()
     ident = can_cfg.drive
-    for node_id in sorted(set(nmt) | set(types) | ({imu_id} if imu_frames else set())):
+    for node_id in sorted(set(nmt_states) | set(types) | ({imu_id} if imu_frames else set())):
         node = ProbedNode(node_id=node_id, device_type=types.get(node_id), expected=expect.get(node_id))
-        state = nmt.get(node_id)
-        node.nmt_state = od.NMT_STATE_NAMES.get(state, f"0x{state:02X}") if state is not None else None
+        state = nmt_states.get(node_id)
+        node.nmt_state = nmt.NMT_STATE_NAMES.get(state, f"0x{state:02X}") if state is not None else None
         if node_id in types:
             node.vendor_id = _read_u32(network, node_id, 1, read_timeout)
             node.product_code = _read_u32(network, node_id, 2, read_timeout)
             node.revision = _read_u32(network, node_id, 3, read_timeout)
         if node.device_type == od.DEVICE_TYPE_CIA402_SERVO and node.vendor_id == od.VENDOR_MAXON:
             node.kind = "EPOS4"
-        elif node_id == imu_id and (imu_frames or node_id in types or node_id in nmt):
+        elif node_id == imu_id and (imu_frames or node_id in types or node_id in nmt_states):
             node.kind = "IMU"
             node.note = f"{imu_frames} frame(s) at 0x{can_cfg.imu.can_id:03X}" if imu_frames else "no rate frames"
         if node.expected is not None:
@@ -153,7 +153,7 @@ def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) ->
                 node.matches = not problems
                 node.note = "; ".join(problems)
             else:
-                node.matches = imu_frames > 0 or node_id in types or node_id in nmt
+                node.matches = imu_frames > 0 or node_id in types or node_id in nmt_states
                 if not imu_frames:
                     node.note = f"no frames at 0x{can_cfg.imu.can_id:03X} (framing {can_cfg.imu.kind})"
         result.nodes.append(node)

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from ..config.profile import Profile
-from .epos4_objects import TORQUE_LIMIT_PERMILLE
+from ..protocol.objects import TORQUE_LIMIT_PERMILLE
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import canopen
 
-from .epos4_objects import COB_EMCY, COB_HEARTBEAT, NMT_OPERATIONAL
+from ..protocol.cobid import COB_EMCY, COB_HEARTBEAT
+from ..protocol.nmt import NMT_OPERATIONAL
 
 _EMCY_RANGES: tuple[tuple[int, int, str], ...] = (  # (mask, value, meaning), most specific first
     (0xFFFF, 0x0000, "error reset / no error"),

@@ -16,7 +16,7 @@ import numpy as np
 from ..config import ConfigError, Profile, Scenario, load_profile, load_scenario
 from ..model.params import PlantParams, plant_params
 from ..model.surface import SurfaceSchedule
-from ..trial.signals import SIGNAL_COLUMNS
+from ..runtime.signals import SIGNAL_COLUMNS
 
 MIN_ROWS = 10  # fewer cycles than this is no data to identify or validate anything from
 
@@ -124,7 +124,7 @@ def _read_signals(path: Path) -> dict[str, np.ndarray]:
         raise RunDataError(f"{path}: cannot read: {exc}") from None
     missing = [c for c in SIGNAL_COLUMNS if c not in header]
     if missing:
-        raise RunDataError(f"{path}: expected the signals.csv columns of trial/signals.py, found no "
+        raise RunDataError(f"{path}: expected the signals.csv columns of runtime/signals.py, found no "
                            f"{', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
     try:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..control.base import Controller, Measurement
 from ..model.traction import slip_ratio
-from ..trial.signals import COL, SignalRecorder, wheel_col
+from ..runtime.signals import COL, SignalRecorder, wheel_col
 from .live import LiveState
 from .timing import DeadlineClock, LatenessStats, OverrunPolicy
 

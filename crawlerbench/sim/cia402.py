@@ -9,6 +9,16 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+from ..protocol.cia402 import (
+    CW_FAULT_RESET,
+    CYCLIC_SYNC_MODES,
+    STATE_MASKS,
+    SW_REMOTE,
+    SW_TARGET_FOLLOWED,
+    SW_TARGET_REACHED,
+    SW_VOLTAGE_ENABLED,
+)
+
 NOT_READY = "NOT READY TO SWITCH ON"
 SWITCH_ON_DISABLED = "SWITCH ON DISABLED"
 READY_TO_SWITCH_ON = "READY TO SWITCH ON"
@@ -32,21 +42,13 @@ class State(StrEnum):
     FAULT = FAULT
 
 
+_POWERED = {State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE,
+            State.FAULT_REACTION_ACTIVE}
+# each state's statusword: the shared decode table's value, plus bit 4 (voltage enabled) where powered
+# (bit 5, quick stop inactive, is part of the table's value for the states that have it)
 _STATUS_BITS = {
-    State.NOT_READY: 0x0000,
-    State.SWITCH_ON_DISABLED: 0x0040,
-    State.READY_TO_SWITCH_ON: 0x0031,  # bit 4 voltage enabled, bit 5 quick stop (inactive)
-    State.SWITCHED_ON: 0x0033,
-    State.OPERATION_ENABLED: 0x0037,
-    State.QUICK_STOP_ACTIVE: 0x0017,
-    State.FAULT_REACTION_ACTIVE: 0x001F,
-    State.FAULT: 0x0008,
+    state: STATE_MASKS[state.value][1] | (SW_VOLTAGE_ENABLED if state in _POWERED else 0) for state in State
 }
-SW_REMOTE = 0x0200
-SW_TARGET_REACHED = 0x0400
-SW_FOLLOWS_COMMAND = 0x1000  # CSx: drive follows the command value
-CW_FAULT_RESET = 0x0080
-CYCLIC_SYNC_MODES = (8, 9, 10)
 
 
 class Cia402:
@@ -152,7 +154,7 @@ class Cia402:
     def statusword(self, mode_display: int) -> int:
         sw = _STATUS_BITS[self.state] | SW_REMOTE
         if self.state == State.OPERATION_ENABLED and mode_display in CYCLIC_SYNC_MODES:
-            sw |= SW_FOLLOWS_COMMAND | SW_TARGET_REACHED
+            sw |= SW_TARGET_FOLLOWED | SW_TARGET_REACHED
         if self.state == State.QUICK_STOP_ACTIVE and self.torque_gate == 0.0:
             sw |= SW_TARGET_REACHED
         return sw

@@ -25,9 +25,10 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo import SdoAbortedError
 
 from ..config import Profile
-from ..devices import epos4_objects as eo
-from ..devices.epos4_objects import (
-    COB_NMT,
+from ..protocol import cobid
+from ..protocol import objects as eo
+from ..protocol.cobid import COB_NMT
+from ..protocol.nmt import (
     NMT_COMMAND_STATE,
     NMT_INITIALISING,
     NMT_OPERATIONAL,
@@ -168,7 +169,7 @@ class SimulatedEpos4:
         net.subscribe(self.node.sdo.rx_cobid, self._on_sdo_request)
         net.subscribe(COB_NMT, self._on_nmt)
         for n in range(4):
-            net.subscribe(eo.COB_RPDO[n] + self.node_id, self._on_rpdo_frame)
+            net.subscribe(cobid.COB_RPDO[n] + self.node_id, self._on_rpdo_frame)
 
     @property
     def silent(self) -> bool:
@@ -369,7 +370,7 @@ class SimulatedEpos4:
                 del store[index]
         self._pdo = None
         for producer in list(self._hb_seen):
-            self.network.unsubscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
+            self.network.unsubscribe(cobid.COB_HEARTBEAT + producer, self._on_heartbeat)
         self._consumers.clear()
         self._hb_seen.clear()
         self._hb_late.clear()
@@ -384,7 +385,7 @@ class SimulatedEpos4:
             self._error_register = 0
             self._history.clear()
         self.nmt_state = NMT_INITIALISING
-        self.send(eo.COB_HEARTBEAT + self.node_id, b"\x00")  # boot-up
+        self.send(cobid.COB_HEARTBEAT + self.node_id, b"\x00")  # boot-up
         self.nmt_state = NMT_PRE_OPERATIONAL
         self._hb_next = time.monotonic()
 
@@ -410,18 +411,18 @@ class SimulatedEpos4:
         producer, timeout_ms = (value >> 16) & 0xFF, value & 0xFFFF
         old = self._consumers.pop(sub, None)
         if old is not None and all(p != old[0] for p, _ in self._consumers.values()):
-            self.network.unsubscribe(eo.COB_HEARTBEAT + old[0], self._on_heartbeat)
+            self.network.unsubscribe(cobid.COB_HEARTBEAT + old[0], self._on_heartbeat)
             self._hb_seen.pop(old[0], None)
         if producer and timeout_ms:
             self._consumers[sub] = (producer, timeout_ms / 1000.0)
             self._hb_seen.setdefault(producer, None)  # monitoring starts with the first heartbeat
-            self.network.subscribe(eo.COB_HEARTBEAT + producer, self._on_heartbeat)
+            self.network.subscribe(cobid.COB_HEARTBEAT + producer, self._on_heartbeat)
 
     def _on_heartbeat(self, can_id: int, data: bytes, timestamp: float) -> None:
         if self.silent:
             return
         with self.lock:
-            self._hb_seen[can_id - eo.COB_HEARTBEAT] = time.monotonic()
+            self._hb_seen[can_id - cobid.COB_HEARTBEAT] = time.monotonic()
 
     def tick(self, now: float) -> None:
         """Wall-clock duties: heartbeat producer, heartbeat consumer timeout, event-driven TPDOs."""
@@ -430,7 +431,7 @@ class SimulatedEpos4:
                 return
             period_s = self.raw(eo.PRODUCER_HEARTBEAT) / 1000.0
             if period_s > 0 and now >= self._hb_next:
-                self.send(eo.COB_HEARTBEAT + self.node_id, bytes([self.nmt_state]))
+                self.send(cobid.COB_HEARTBEAT + self.node_id, bytes([self.nmt_state]))
                 self._hb_next = max(self._hb_next + period_s, now - period_s)
             for producer, timeout_s in list(self._consumers.values()):
                 seen = self._hb_seen.get(producer)
@@ -475,7 +476,7 @@ class SimulatedEpos4:
         """Send an EMCY frame (8 bytes: code, 0x1001, 5 manufacturer bytes); not in STOPPED."""
         if self.nmt_state in (NMT_PRE_OPERATIONAL, NMT_OPERATIONAL):
             payload = struct.pack("<HB", code, self._error_register) + manufacturer[:5].ljust(5, b"\x00")
-            self.send(eo.COB_EMCY + self.node_id, payload)
+            self.send(cobid.COB_EMCY + self.node_id, payload)
 
     def inject_emcy(self, code: int) -> None:
         """An EMCY as a device would emit for a warning: recorded in 0x1003, no state change."""

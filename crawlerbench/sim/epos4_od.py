@@ -13,7 +13,8 @@ from canopen.objectdictionary import ObjectDictionary, ODRecord, ODVariable
 from canopen.objectdictionary import datatypes as dt
 
 from ..config import Profile
-from ..devices import epos4_objects as eo
+from ..protocol import cobid, pdo
+from ..protocol import objects as eo
 
 SIM_MARKER_TEXT = "crawlerbench-sim"
 SIM_SERIAL_BASE = 0x53494D00  # ASCII "SIM\0" + node ID in the low byte
@@ -55,7 +56,7 @@ def _record(name: str, index: int, members: list[ODVariable]) -> ODRecord:
     return rec
 
 
-def _pdo_mapping(index: int, entries: tuple[eo.MappedObject, ...]) -> ODRecord:
+def _pdo_mapping(index: int, entries: tuple[pdo.MappedObject, ...]) -> ODRecord:
     members = [_var("number_of_entries", index, 0, dt.UNSIGNED8, "rw", len(entries))]
     for sub in range(1, MAPPING_ENTRIES + 1):
         value = entries[sub - 1].mapping_entry if sub <= len(entries) else 0
@@ -63,9 +64,9 @@ def _pdo_mapping(index: int, entries: tuple[eo.MappedObject, ...]) -> ODRecord:
     return _record(f"pdo_mapping_{index:04X}", index, members)
 
 
-def default_mappings() -> tuple[dict[int, tuple[eo.MappedObject, ...]], dict[int, tuple[eo.MappedObject, ...]]]:
+def default_mappings() -> tuple[dict[int, tuple[pdo.MappedObject, ...]], dict[int, tuple[pdo.MappedObject, ...]]]:
     """RPDO and TPDO mappings at power-on: the bench's plan, so a drive works even before it is mapped."""
-    return {0: eo.RPDO1}, {0: eo.TPDO1, 1: eo.TPDO2}
+    return {0: pdo.RPDO1}, {0: pdo.TPDO1, 1: pdo.TPDO2}
 
 
 def build_object_dictionary(profile: Profile, node_id: int) -> ObjectDictionary:
@@ -99,7 +100,7 @@ def build_object_dictionary(profile: Profile, node_id: int) -> ObjectDictionary:
         valid = 0 if n in rpdo_maps else 0x80000000
         add(_record(f"rpdo_{n + 1}_communication", eo.RPDO_COMM + n, [
             _var("highest_sub_index", eo.RPDO_COMM + n, 0, dt.UNSIGNED8, "ro", 2),
-            _var("cob_id", eo.RPDO_COMM + n, 1, dt.UNSIGNED32, "rw", valid | (eo.COB_RPDO[n] + node_id)),
+            _var("cob_id", eo.RPDO_COMM + n, 1, dt.UNSIGNED32, "rw", valid | (cobid.COB_RPDO[n] + node_id)),
             _var("transmission_type", eo.RPDO_COMM + n, 2, dt.UNSIGNED8, "rw", DEFAULT_RPDO_TRANSMISSION),
         ]))
         add(_pdo_mapping(eo.RPDO_MAP + n, rpdo_maps.get(n, ())))
@@ -108,7 +109,7 @@ def build_object_dictionary(profile: Profile, node_id: int) -> ObjectDictionary:
         # EPOS4: sub-indices 0..3 only (no event timer 0x180x:05)
         add(_record(f"tpdo_{n + 1}_communication", eo.TPDO_COMM + n, [
             _var("highest_sub_index", eo.TPDO_COMM + n, 0, dt.UNSIGNED8, "ro", 3),
-            _var("cob_id", eo.TPDO_COMM + n, 1, dt.UNSIGNED32, "rw", valid | (eo.COB_TPDO[n] + node_id)),
+            _var("cob_id", eo.TPDO_COMM + n, 1, dt.UNSIGNED32, "rw", valid | (cobid.COB_TPDO[n] + node_id)),
             _var("transmission_type", eo.TPDO_COMM + n, 2, dt.UNSIGNED8, "rw", DEFAULT_TPDO_TRANSMISSION),
             _var("inhibit_time", eo.TPDO_COMM + n, 3, dt.UNSIGNED16, "rw", 0),
         ]))

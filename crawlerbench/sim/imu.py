@@ -14,8 +14,10 @@ import threading
 from collections.abc import Callable
 
 from ..config.profile import ImuFraming
-from ..devices.epos4_objects import (
-    COB_NMT,
+from ..devices.imu_codec import encode_rate
+from ..protocol import cobid
+from ..protocol.cobid import COB_NMT
+from ..protocol.nmt import (
     NMT_COMMAND_STATE,
     NMT_OPERATIONAL,
     NMT_PRE_OPERATIONAL,
@@ -23,7 +25,6 @@ from ..devices.epos4_objects import (
     NMT_RESET_NODE,
     nmt_command_for,
 )
-from ..devices.imu_codec import encode_rate
 from .wire import SimNetwork
 
 
@@ -59,12 +60,12 @@ class SimulatedImu:
         """Wall-clock duty of a CANopen-style IMU: its heartbeat (so probes and watchers see it)."""
         if self.heartbeat_s > 0 and now >= self._hb_next:
             self._hb_next = max(self._hb_next + self.heartbeat_s, now - self.heartbeat_s)
-            self.network.send_from(0x700 + self.node_id, bytes([self.nmt_state]), self.node_id)
+            self.network.send_from(cobid.heartbeat(self.node_id), bytes([self.nmt_state]), self.node_id)
 
     def boot(self) -> None:
         if self.canopen_node:
             self.nmt_state = NMT_PRE_OPERATIONAL
-            self.network.send_from(0x700 + self.node_id, b"\x00", self.node_id)
+            self.network.send_from(cobid.heartbeat(self.node_id), b"\x00", self.node_id)
 
     def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
         cmd = nmt_command_for(self.node_id, data)

@@ -29,7 +29,7 @@ import numpy as np
 from ..bus.inprocess import connect
 from ..config import Profile, Scenario
 from ..config.scenario import Fault
-from ..devices import epos4_objects as eo
+from ..protocol import cobid
 from .cia402 import State
 from .epos4 import DriveStatus, SimulatedEpos4
 from .faults import DEFAULT_DRIVE_FAULT_CODE, DEFAULT_EMCY_CODE, FaultGate, FaultSchedule, describe
@@ -160,7 +160,7 @@ class SimulatedPlant:
         self._last_sync_wall = 0.0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.network.subscribe(eo.COB_SYNC, self._on_sync)
+        self.network.subscribe(cobid.COB_SYNC, self._on_sync)
 
     def _check_fault_nodes(self, faults: list[Fault]) -> None:
         nodes = {self.profile.node_id(dt) for dt in (1, 2, 3)} | {self.profile.can.imu_node_id.value}

@@ -23,23 +23,23 @@ import numpy as np
 
 from ..bus import BusSettings
 from ..bus.inprocess import INTERFACE as INPROCESS
-from ..bus.load import MAX_LOAD, bus_load, max_rate_hz
 from ..bus.open import BusOpenError, open_bus
 from ..config import load_profile, load_scenario
 from ..config.profile import Profile
 from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
-from ..devices import epos4_objects as od
 from ..devices.bench import Bench, BringUpError, cycle_ms_for
 from ..devices.epos4 import DriveError
+from ..protocol import objects as od
+from ..protocol.busload import MAX_LOAD, bus_load, max_rate_hz
 from ..runtime.live import LiveState, LiveView
 from ..runtime.loop import COMPLETED, INTERRUPTED, TERMINATED, LoopSettings, StopRequest, run_loop
 from ..runtime.realtime import SchedulerInfo, apply_realtime, restore_normal
+from ..runtime.signals import SignalRecorder, read_signals
 from ..runtime.timing import OverrunPolicy
 from .metrics import compute_metrics
 from .plots import plot_trial
 from .record import default_run_dir, software_info, write_json_atomic
-from .signals import SignalRecorder, read_signals
 from .verdict import evaluate as evaluate_verdict
 
 PlantChoice = Literal["auto", "hw", "sim"]
@@ -123,7 +123,7 @@ def sim_bus_settings(requested: BusSettings, lockstep: bool = False) -> BusSetti
 
 def _nodes_answering(settings: BusSettings, profile: Profile) -> tuple[list[int], list[int]]:
     """(answering, expected) drive node IDs on the bus: one SDO request each and a short listen."""
-    from ..sim.occupancy import nodes_answering
+    from ..devices.occupancy import nodes_answering
 
     expected = [d.node_id.value for d in profile.drivetrains]
     bus = open_bus(settings)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from campaign_helpers import SIM, run_cli
 
-from crawlerbench.trial.campaign import PAPER_TABLE7, orderings, paper_cells
+from crawlerbench.campaign.summary import PAPER_TABLE7, orderings, paper_cells
 
 HERE = Path(__file__).parent
 MATRIX = [(s, c, scn) for scn in ("nom", "s1", "s2") for s in ("2wd", "3wd") for c in ("open-loop", "pid", "slip")]

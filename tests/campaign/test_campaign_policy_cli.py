@@ -8,14 +8,8 @@ from pathlib import Path
 import pytest
 from campaign_helpers import SIM, run_cli, short_scenario
 
-from crawlerbench.trial.campaign import (
-    CampaignError,
-    CampaignHooks,
-    CampaignOptions,
-    needs_operator,
-    plan_campaign,
-    run_campaign,
-)
+from crawlerbench.campaign.plan import CampaignError, plan_campaign
+from crawlerbench.campaign.run import CampaignHooks, CampaignOptions, needs_operator, run_campaign
 from crawlerbench.trial.record import write_json_atomic
 from crawlerbench.trial.runner import TrialResult
 from crawlerbench.trial.steps import StepRunner
@@ -194,7 +188,7 @@ def test_no_input_with_stdin_closed(tmp_path):
 def test_resume_sets_aside_operator_stopped_trials_and_reports_pending_ones(tmp_path):
     from xml.etree import ElementTree as ET
 
-    from crawlerbench.trial.report import write_report
+    from crawlerbench.report.write import write_report
 
     scen = short_scenario(tmp_path)
     res = run_campaign(_opts(tmp_path, scen, no_input=True), CampaignHooks(

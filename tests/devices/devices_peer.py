@@ -16,8 +16,9 @@ import canopen
 from canopen.objectdictionary import ODRecord, ODVariable, datatypes
 
 from crawlerbench.config.profile import ImuFraming
-from crawlerbench.devices import epos4_objects as od
 from crawlerbench.devices.imu_codec import encode_rate
+from crawlerbench.protocol import cobid, pdo
+from crawlerbench.protocol import objects as od
 
 DT = {8: datatypes.UNSIGNED8, 16: datatypes.UNSIGNED16, 32: datatypes.UNSIGNED32}
 
@@ -60,8 +61,8 @@ def build_od(node_id: int, **overrides: int) -> canopen.ObjectDictionary:
     d.add_object(_record(od.IDENTITY, {0: (u8, 4), 1: (u32, vals["vendor_id"]), 2: (u32, vals["product_code"]),
                                        3: (u32, vals["revision"]), 4: (u32, 1234)}))
     for k in range(4):
-        d.add_object(_record(od.RPDO_COMM + k, {0: (u8, 2), 1: (u32, od.COB_RPDO[k] + node_id), 2: (u8, 255)}))
-        d.add_object(_record(od.TPDO_COMM + k, {0: (u8, 3), 1: (u32, od.COB_TPDO[k] + node_id), 2: (u8, 255),
+        d.add_object(_record(od.RPDO_COMM + k, {0: (u8, 2), 1: (u32, cobid.COB_RPDO[k] + node_id), 2: (u8, 255)}))
+        d.add_object(_record(od.TPDO_COMM + k, {0: (u8, 3), 1: (u32, cobid.COB_TPDO[k] + node_id), 2: (u8, 255),
                                                 3: (u16, 0)}))
         for base in (od.RPDO_MAP, od.TPDO_MAP):
             d.add_object(_record(base + k, {0: (u8, 0), **{s: (u32, 0) for s in range(1, 9)}}))
@@ -108,17 +109,17 @@ class FakeEpos4:
         self.rpdos: list[tuple[int, int, int]] = []
         self.torques_applied: list[int] = []
         self.silent = False
-        network.subscribe(od.COB_SYNC, self._on_sync)
-        network.subscribe(od.COB_RPDO[0] + node_id, self._on_rpdo1)
+        network.subscribe(cobid.COB_SYNC, self._on_sync)
+        network.subscribe(cobid.COB_RPDO[0] + node_id, self._on_rpdo1)
         self.node.nmt.state = "PRE-OPERATIONAL"
-        network.send_message(od.COB_HEARTBEAT + node_id, b"\x00")  # boot-up
+        network.send_message(cobid.COB_HEARTBEAT + node_id, b"\x00")  # boot-up
 
     def _u(self, index: int, sub: int, fmt: str) -> int:
         return struct.unpack(fmt, self.node.get_data(index, sub))[0]
 
-    def _pdo_enabled(self, comm: int, mapping: int, plan: tuple[od.MappedObject, ...]) -> bool:
+    def _pdo_enabled(self, comm: int, mapping: int, plan: tuple[pdo.MappedObject, ...]) -> bool:
         cob = self._u(comm, 1, "<I")
-        if cob & 0x80000000 or self._u(comm, 2, "<B") != od.TRANSMISSION_SYNC_EVERY:
+        if cob & 0x80000000 or self._u(comm, 2, "<B") != pdo.TRANSMISSION_SYNC_EVERY:
             return False
         n = self._u(mapping, 0, "<B")
         entries = [self._u(mapping, i, "<I") for i in range(1, n + 1)]
@@ -140,7 +141,7 @@ class FakeEpos4:
         with self.lock:
             self.state = FAULT
         payload = struct.pack("<HB5s", code, register, b"\x01\x02\x00\x00\x00")
-        self.network.send_message(od.COB_EMCY + self.node_id, payload)
+        self.network.send_message(cobid.COB_EMCY + self.node_id, payload)
 
     def stop_heartbeat(self) -> None:
         self.node.nmt.stop_heartbeat()
@@ -184,10 +185,10 @@ class FakeEpos4:
             self.torques_applied.append(torque)
             sw = self.statusword()
         n = self.node_id
-        if self._pdo_enabled(od.TPDO_COMM, od.TPDO_MAP, od.TPDO1):
-            self.network.send_message(od.COB_TPDO[0] + n, struct.pack("<Hbh", sw, self.mode_display(), torque))
-        if self._pdo_enabled(od.TPDO_COMM + 1, od.TPDO_MAP + 1, od.TPDO2):
-            self.network.send_message(od.COB_TPDO[1] + n, struct.pack("<ii", self.position_inc, self.velocity_rpm))
+        if self._pdo_enabled(od.TPDO_COMM, od.TPDO_MAP, pdo.TPDO1):
+            self.network.send_message(cobid.COB_TPDO[0] + n, struct.pack("<Hbh", sw, self.mode_display(), torque))
+        if self._pdo_enabled(od.TPDO_COMM + 1, od.TPDO_MAP + 1, pdo.TPDO2):
+            self.network.send_message(cobid.COB_TPDO[1] + n, struct.pack("<ii", self.position_inc, self.velocity_rpm))
 
 
 class PeerSet:
@@ -203,7 +204,7 @@ class PeerSet:
         self.imu_rate_rad_s = 0.05
         self.imu_silent = False
         if imu is not None:
-            self.network.subscribe(od.COB_SYNC, self._imu_on_sync)
+            self.network.subscribe(cobid.COB_SYNC, self._imu_on_sync)
 
     def _imu_on_sync(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if not self.imu_silent:

@@ -8,10 +8,11 @@ import time
 
 import pytest
 
-from crawlerbench.devices import epos4_objects as od
 from crawlerbench.devices.bench import Bench, BringUpError, cycle_ms_for
 from crawlerbench.devices.cia402 import State
 from crawlerbench.devices.epos4 import DriveError, DriveMismatchError
+from crawlerbench.protocol import objects as od
+from crawlerbench.protocol import pdo
 
 pytestmark = pytest.mark.timeout(20)
 
@@ -51,9 +52,9 @@ def test_bring_up_configures_and_enables_every_drive_in_cst(make_peers, make_ben
         assert _u(p, od.PRODUCER_HEARTBEAT, 0, "<H") == 100
         assert _u(p, od.CONSUMER_HEARTBEAT, 1, "<I") == (1 << 16) | 300  # master node 1, 300 ms
         assert _u(p, od.ABORT_CONNECTION_OPTION, 0, "<h") == 3
-        assert p._pdo_enabled(od.RPDO_COMM, od.RPDO_MAP, od.RPDO1)
-        assert p._pdo_enabled(od.TPDO_COMM, od.TPDO_MAP, od.TPDO1)
-        assert p._pdo_enabled(od.TPDO_COMM + 1, od.TPDO_MAP + 1, od.TPDO2)
+        assert p._pdo_enabled(od.RPDO_COMM, od.RPDO_MAP, pdo.RPDO1)
+        assert p._pdo_enabled(od.TPDO_COMM, od.TPDO_MAP, pdo.TPDO1)
+        assert p._pdo_enabled(od.TPDO_COMM + 1, od.TPDO_MAP + 1, pdo.TPDO2)
         for k in (2, 3):
             assert _u(p, od.TPDO_COMM + k, 1, "<I") & 0x80000000
         for k in (1, 2, 3):

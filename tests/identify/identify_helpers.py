@@ -1,7 +1,7 @@
 """Run directories for the identify tests, written from ``trial.simulate`` in the format of ``crawlerbench run``.
 
 Until ``crawlerbench run`` exists in every checkout, a model-only simulation is written as the same
-signals.csv columns (trial/signals.py) and record.json keys (trial/runner.py) the run pipeline
+signals.csv columns (runtime/signals.py) and record.json keys (trial/runner.py) the run pipeline
 writes: the measured channels (IMU rate with noise, encoder speeds, measured torque) as the loop logs
 them, and the angle integrated from the logged rate as the loop does.
 """
@@ -17,7 +17,7 @@ import numpy as np
 from crawlerbench.config import load_profile, load_scenario
 from crawlerbench.control.factory import make_controller
 from crawlerbench.model.traction import slip_ratio
-from crawlerbench.trial.signals import SIGNAL_COLUMNS
+from crawlerbench.runtime.signals import SIGNAL_COLUMNS
 from crawlerbench.trial.simulate import simulate
 
 

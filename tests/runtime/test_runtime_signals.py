@@ -6,8 +6,8 @@ import time
 
 import numpy as np
 
+from crawlerbench.runtime.signals import COL, SIGNAL_COLUMNS, SignalRecorder, read_signals, wheel_col
 from crawlerbench.trial.plots import moving_average
-from crawlerbench.trial.signals import COL, SIGNAL_COLUMNS, SignalRecorder, read_signals, wheel_col
 
 
 def fill(rec: SignalRecorder, k: int) -> None:

@@ -8,7 +8,7 @@ import canopen
 import pytest
 from sim_helpers import make_plant, master_network, unique_channel, wait_until
 
-from crawlerbench.devices import epos4_objects as eo
+from crawlerbench.protocol import objects as eo
 from crawlerbench.sim.cia402 import State
 from crawlerbench.sim.epos4_od import build_object_dictionary
 

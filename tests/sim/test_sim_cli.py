@@ -8,7 +8,7 @@ import time
 import pytest
 from sim_helpers import master_network, remote, unique_channel, wait_until
 
-from crawlerbench.devices import epos4_objects as eo
+from crawlerbench.protocol import objects as eo
 from crawlerbench.sim.epos4_od import SIM_MARKER_TEXT
 
 

@@ -9,7 +9,8 @@ import pytest
 from canopen.sdo import SdoAbortedError
 from sim_helpers import capture, make_plant, master_network, remote, unique_channel, wait_until
 
-from crawlerbench.devices import epos4_objects as eo
+from crawlerbench.protocol import cobid, pdo
+from crawlerbench.protocol import objects as eo
 from crawlerbench.sim.cia402 import State
 from crawlerbench.sim.epos4_od import SIM_MARKER_TEXT, sim_serial
 
@@ -34,7 +35,7 @@ def nmt(net, cmd: int, node: int = 0) -> None:
 
 def sync(net, n: int = 1, gap_s: float = 0.01) -> None:
     for _ in range(n):
-        net.send_message(eo.COB_SYNC, b"")
+        net.send_message(cobid.COB_SYNC, b"")
         time.sleep(gap_s)
 
 
@@ -132,7 +133,7 @@ def test_nmt_reset_node_boots_again_and_restores_defaults(bench, profile):
     assert wait_until(lambda: len([d for _, d in cap.ids(0x707) if d == b"\x00"]) > 1)
     assert len(cap.ids(0x707)) >= n_boot + 1
     assert plant.drive(7).nmt_state == 127
-    assert node.sdo[eo.TPDO_MAP][0].raw == len(eo.TPDO1)
+    assert node.sdo[eo.TPDO_MAP][0].raw == len(pdo.TPDO1)
     assert node.sdo[eo.PRODUCER_HEARTBEAT].raw == 0
 
 

@@ -20,7 +20,8 @@ from sim_helpers import (
 )
 
 from crawlerbench.config.scenario import Fault
-from crawlerbench.devices import epos4_objects as eo
+from crawlerbench.protocol import cobid
+from crawlerbench.protocol import objects as eo
 from crawlerbench.sim.cia402 import State
 from crawlerbench.sim.faults import FaultGate, FaultSchedule, parse_fault_option
 
@@ -95,7 +96,7 @@ def test_delayed_frames_arrive_late(rig):
     run_syncs(net, plant, 1)
     time.sleep(0.1)
     sent = time.monotonic()
-    net.send_message(eo.COB_SYNC, b"")
+    net.send_message(cobid.COB_SYNC, b"")
     assert wait_until(lambda: any(t > sent for t, _ in cap.ids(0x187)), timeout_s=1.0)
     assert wait_until(lambda: any(t > sent for t, _ in cap.ids(0x186)), timeout_s=1.0)
     t7 = min(t for t, _ in cap.ids(0x187) if t > sent)
@@ -164,10 +165,10 @@ def test_bus_off_silences_everything_and_recovers(rig):
     time.sleep(0.05)
     mark = time.monotonic()
     for _ in range(5):
-        net.send_message(eo.COB_SYNC, b"")
+        net.send_message(cobid.COB_SYNC, b"")
         time.sleep(0.01)
     time.sleep(0.05)
-    assert not [f for f in cap.frames if f[0] > mark and f[1] != eo.COB_SYNC]
+    assert not [f for f in cap.frames if f[0] > mark and f[1] != cobid.COB_SYNC]
     with pytest.raises(SdoCommunicationError):
         _ = nodes[5].sdo[eo.STATUSWORD].raw
     assert plant.status().active_faults == ("bus-off @0.04s..0.5s",)

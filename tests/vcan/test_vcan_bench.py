@@ -37,7 +37,7 @@ from pathlib import Path
 import can
 import pytest
 
-from crawlerbench.trace_check import TracePlan, check_trace
+from crawlerbench.protocol.trace_check import TracePlan, check_trace
 
 IMPORT_TIMEOUT_S = 300.0  # five processes importing at once inside the VM, with other work on the host
 START_TIMEOUT_S = 120.0  # a command inside the VM until its drives are up (bus, SDO bring-up)

@@ -3,7 +3,7 @@
 Independent of the bench's own master and plant: python-can's socketcan bus echoing frames between two
 processes, a canopen SDO server (LocalNode) in one process and client (RemoteNode) in another, and a
 lock-step SYNC/PDO exchange logged to a candump file with can.Logger, read back frame for frame with
-can.LogReader and checked with crawlerbench.trace_check. Timeouts are generous: inside the VM Python
+can.LogReader and checked with crawlerbench.protocol.trace_check. Timeouts are generous: inside the VM Python
 runs about 12x slower than on the host.
 """
 
@@ -22,7 +22,7 @@ import time
 import can
 import pytest
 
-from crawlerbench.trace_check import TracePlan, check_trace
+from crawlerbench.protocol.trace_check import TracePlan, check_trace
 
 pytestmark = [pytest.mark.vcan, pytest.mark.timeout(240)]
 

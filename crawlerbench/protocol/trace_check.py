@@ -19,7 +19,7 @@ conforms). Anything with ``arbitration_id``, ``dlc``, ``timestamp``, ``is_extend
 ``is_remote_frame`` and ``is_error_frame`` works (``can.Message`` does); ``check_trace_file`` reads a
 candump / any python-can log with ``can.LogReader`` first.
 
-Run on a file: ``python -m crawlerbench.trace_check TRACE.log --nodes 5,6,7 --imu 0x1F8 --sync-period 0.02``
+Run on a file: ``python -m crawlerbench.protocol.trace_check TRACE.log --nodes 5,6,7 --imu 0x1F8 --sync-period 0.02``
 (exit 0 conforming, 1 violations, 2 unreadable file).
 """
 
@@ -35,20 +35,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-COB_NMT = 0x000
-COB_SYNC = 0x080
-COB_EMCY = 0x080
-COB_TPDO1 = 0x180
-COB_RPDO1 = 0x200
-COB_TPDO2 = 0x280
-COB_SDO_TX = 0x580
-COB_SDO_RX = 0x600
-COB_HEARTBEAT = 0x700
+from .cobid import COB_EMCY, COB_HEARTBEAT, COB_NMT, COB_RPDO, COB_SDO_RX, COB_SDO_TX, COB_SYNC, COB_TPDO
+from .pdo import RPDO1, TPDO1, TPDO2, pdo_bytes
 
-SYNC_DLC = 0
-RPDO1_DLC = 5
-TPDO1_DLC = 5
-TPDO2_DLC = 8
+COB_TPDO1, COB_TPDO2 = COB_TPDO[0], COB_TPDO[1]
+COB_RPDO1 = COB_RPDO[0]
+
+SYNC_DLC = 0  # the EPOS4 consumes a SYNC without counter
+RPDO1_DLC = pdo_bytes(RPDO1)
+TPDO1_DLC = pdo_bytes(TPDO1)
+TPDO2_DLC = pdo_bytes(TPDO2)
 
 #: at most this many violations of one kind are listed one by one; the rest are counted
 MAX_LISTED = 5
@@ -255,7 +251,8 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m crawlerbench.trace_check", description=__doc__.splitlines()[0])
+    prog = "python -m crawlerbench.protocol.trace_check"
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     ap.add_argument("trace", help="candump .log (or any format can.LogReader reads)")
     ap.add_argument("--nodes", type=_int_list, required=True, help="drive node ids, e.g. 5,6,7")
     ap.add_argument("--sync-period", type=float, required=True, help="expected SYNC period in seconds")

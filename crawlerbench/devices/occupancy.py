@@ -11,16 +11,15 @@ import time
 
 import can
 
-from ..devices import epos4_objects as eo
-
-SDO_UPLOAD_REQUEST = bytes([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0])  # upload 0x1000:00
+from ..protocol import cobid
+from ..protocol.sdo import UPLOAD_DEVICE_TYPE
 
 
 def nodes_answering(bus: can.BusABC, node_ids: list[int], timeout_s: float = 0.2) -> list[int]:
     """Node IDs among ``node_ids`` that answer an SDO request within ``timeout_s`` (sorted)."""
     for node_id in node_ids:
-        bus.send(can.Message(arbitration_id=eo.COB_SDO_RX + node_id, data=SDO_UPLOAD_REQUEST, is_extended_id=False))
-    wanted = {eo.COB_SDO_TX + n: n for n in node_ids}
+        bus.send(can.Message(arbitration_id=cobid.COB_SDO_RX + node_id, data=UPLOAD_DEVICE_TYPE, is_extended_id=False))
+    wanted = {cobid.COB_SDO_TX + n: n for n in node_ids}
     found: set[int] = set()
     deadline = time.monotonic() + timeout_s
     while (left := deadline - time.monotonic()) > 0 and len(found) < len(node_ids):

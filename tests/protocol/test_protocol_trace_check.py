@@ -11,8 +11,8 @@ from dataclasses import replace
 import can
 import pytest
 
-from crawlerbench import trace_check
-from crawlerbench.trace_check import TracePlan, check_trace, check_trace_file
+from crawlerbench.protocol import trace_check
+from crawlerbench.protocol.trace_check import TracePlan, check_trace, check_trace_file
 
 NODES = (5, 6, 7)
 IMU_ID = 0x180 + 120

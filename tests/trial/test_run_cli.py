@@ -119,7 +119,7 @@ def test_hardware_needs_confirmation_without_a_terminal(tmp_path, monkeypatch):
 
 def test_rate_beyond_the_bus_is_refused(tmp_path):
     """1 kHz needs more than the 1 Mbit/s bus carries with this PDO plan (can.md: ceiling about 800 Hz)."""
-    from crawlerbench.bus.load import bus_load, cycle_bits
+    from crawlerbench.protocol.busload import bus_load, cycle_bits
 
     assert cycle_bits() == 47 + 3 * ((47 + 40) + (47 + 40) + (47 + 64))  # SYNC + 3 x (RPDO1, TPDO1, TPDO2)
     assert bus_load(500, 1_000_000) < 0.8 < bus_load(1000, 1_000_000)

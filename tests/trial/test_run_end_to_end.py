@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from run_helpers import assert_stopped_safely, run_sim
 
-from crawlerbench.trial.signals import read_signals
+from crawlerbench.runtime.signals import read_signals
 
 pytestmark = pytest.mark.timeout(180)
 

@@ -7,7 +7,7 @@ IMU adds its own frames at its own rate (counted at one 8-byte frame per sample)
 
 from __future__ import annotations
 
-from ..devices.epos4_objects import RPDO1, TPDO1, TPDO2
+from .pdo import RPDO1, TPDO1, TPDO2, pdo_bytes
 
 STUFFING_WORST = 1.2
 MAX_LOAD = 0.8  # above this, arbitration delays make SYNC jitter and late TPDOs likely
@@ -15,10 +15,6 @@ MAX_LOAD = 0.8  # above this, arbitration delays make SYNC jitter and late TPDOs
 
 def frame_bits(dlc: int) -> int:
     return 47 + 8 * dlc
-
-
-def pdo_bytes(entries) -> int:
-    return sum(e.bits for e in entries) // 8
 
 
 def cycle_bits(drives: int = 3) -> int:

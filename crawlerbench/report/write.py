@@ -1,0 +1,28 @@
+"""Builds report.html, report.md and junit.xml in memory and writes them only when all three could be built."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .data import load
+from .html import report_html
+from .junit import junit_xml
+from .markdown import report_markdown
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_report(folder: Path) -> list[Path]:
+    """Build report.html, report.md and junit.xml in memory, then write them into ``folder``."""
+    data = load(Path(folder))
+    texts = {"report.html": report_html(data), "report.md": report_markdown(data), "junit.xml": junit_xml(data)}
+    paths = []
+    for name, text in texts.items():
+        _write_atomic(data.root / name, text)
+        paths.append(data.root / name)
+    return paths
