@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
+
 
 @dataclass(frozen=True)
 class ClampGeometry:
@@ -63,15 +65,24 @@ def clamp_system(
     return a, rhs
 
 
+def clamp_vector(geom: ClampGeometry, weight_n: float, piston_scale: float = 1.0) -> np.ndarray:
+    """The clamp parameters as the flat vector kernels.clamp_normals reads."""
+    return np.array([
+        geom.drivetrain_angle_rad, geom.l_pc_m * geom.piston_force_n * piston_scale, geom.l_1a_m, geom.l_la_m,
+        geom.l_3b_m, geom.l_rb_m, geom.l_2c_m, geom.l_rc_m, geom.l_pc_m, geom.l_lc_m, *geom.reduction, weight_n,
+    ], dtype=float)
+
+
 def normal_forces_n(
     geom: ClampGeometry, theta_rad: np.ndarray, weight_n: float, piston_scale: float = 1.0
 ) -> np.ndarray:
     """Corrected normal forces (B, 3) of wheels 1, 2, 3 at crawler angles theta_rad (B,).
 
     weight_n is m·g times the in-plane share of gravity (1 on a horizontal member);
-    piston_scale scales the piston force (S2: 0.6).
+    piston_scale scales the piston force (S2: 0.6). The solve is the plant's own kernel
+    (F_L, F_R eliminated, then Cramer's rule on N1..N3); tests check it against ``clamp_system``.
     """
-    a, rhs = clamp_system(geom, theta_rad, weight_n, piston_scale)
-    z = np.linalg.solve(a, rhs[..., None])[..., 0]
-    n = z[:, :3] * (1.0 - np.asarray(geom.reduction))
-    return np.maximum(n, 0.0)
+    th = np.ascontiguousarray(np.atleast_1d(np.asarray(theta_rad, dtype=float)))
+    out = np.empty((th.shape[0], 3))
+    kernels.clamp_normals_batch(clamp_vector(geom, weight_n, piston_scale), th, out)
+    return out

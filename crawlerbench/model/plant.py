@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clamping import normal_forces_n
+from . import kernels
+from .clamping import clamp_vector, normal_forces_n
 from .params import PlantParams
 
-NEWTON_MAX_ITER = 20  # at the cap the last iterate is kept: its error is tested to be negligible
+NEWTON_MAX_ITER = 1000  # at the cap the last iterate is kept: its error is tested to be negligible
 NEWTON_TOL_RAD_S = 1e-7
 LINE_SEARCH_HALVINGS = 12
 
@@ -66,6 +67,9 @@ class CrawlerPlant:
             raise ValueError(f"batch must be >= 1, got {batch}")
         self.params = params
         self.batch = int(batch)
+        self._packed_for: PlantParams | None = None
+        self._packed_cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.empty(0), np.empty(0), np.empty(0))
+        self._no_override = np.full((self.batch, 3), np.nan)
         self.reset(params.rest_angle_rad if theta0_rad is None else theta0_rad)
 
     def reset(self, theta0_rad: float | np.ndarray) -> None:
@@ -98,35 +102,6 @@ class CrawlerPlant:
         pot = p.com_distance_m * p.weight_in_plane_n * np.sin(s.theta_rad + p.com_angle_offset_rad)
         return kin + pot
 
-    def _traction(self, omega, theta_dot, normal, xi, override):
-        """F (B,3), dF/dω (B,3), dF/dθ̇ (B,3) and slip (B,3)."""
-        p = self.params
-        w = p.wheel_radius_m * omega
-        v = (p.contact_radius_m * theta_dot)[:, None]
-        aw, av = np.abs(w), np.abs(v)
-        floor = p.slip_speed_floor_m_s
-        den = np.maximum(np.maximum(aw, av), floor)
-        raw = (w - v) / den
-        free = np.abs(raw) < 1.0
-        lam = np.where(free, raw, np.sign(raw))
-        by_w = (aw >= av) & (aw > floor)
-        by_v = (av > aw) & (av > floor)
-        inv = np.where(free, 1.0 / den, 0.0)
-        dl_dw = inv * (1.0 - raw * (by_w * np.sign(w)))
-        dl_dv = -inv * (1.0 + raw * (by_v * np.sign(v)))
-        mu, slope = p.magic.mu_and_slope(lam)
-        scale = xi * normal
-        force = scale * mu
-        df_dl = scale * slope
-        df_dw = df_dl * dl_dw * p.wheel_radius_m
-        df_dv = df_dl * dl_dv * p.contact_radius_m
-        if override is not None:
-            fixed = np.isfinite(override)
-            force = np.where(fixed, override, force)
-            df_dw = np.where(fixed, 0.0, df_dw)
-            df_dv = np.where(fixed, 0.0, df_dv)
-        return force, df_dw, df_dv, lam
-
     def step(
         self,
         torque_nm: np.ndarray,
@@ -138,66 +113,47 @@ class CrawlerPlant:
 
         xi: surface scale (B, 3), (B,) or scalar. traction_override_n: (B, 3) forces that replace
         the magic formula where finite (the observer test, Fig. 14); NaN keeps the formula.
+        The work is ``kernels.plant_step`` (compiled), one row at a time.
         """
         p, s, b = self.params, self.state, self.batch
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        tq = np.broadcast_to(np.asarray(torque_nm, dtype=float), (b, 3))
+        tq = _rows(torque_nm, b)
         xi_a = np.asarray(xi, dtype=float)
-        xi_a = np.broadcast_to(xi_a[:, None] if xi_a.ndim == 1 else xi_a, (b, 3))
-        ov = None if traction_override_n is None else np.broadcast_to(np.asarray(traction_override_n, float), (b, 3))
+        xi_a = _rows(xi_a[:, None] if xi_a.ndim == 1 else xi_a, b)
+        ov = self._no_override if traction_override_n is None else _rows(traction_override_n, b)
         n_sub = max(1, int(np.ceil(dt_s / p.internal_step_s - 1e-9)))
-        h = dt_s / n_sub
-        jc_h, jw_h = p.crawler_inertia_kgm2 / h, p.wheel_inertia_kgm2 / h
-        l2, rw, bw = p.contact_radius_m, p.wheel_radius_m, p.wheel_viscous_nms_per_rad
-        theta, td, om, wa = s.theta_rad.copy(), s.theta_dot_rad_s.copy(), s.omega_rad_s.copy(), s.wheel_angle_rad.copy()
-        worst = 0
-        normal = self.normal_forces(theta)  # the clamp changes slowly: once per control period
-        roll_n = p.rolling_resistance_coeff * normal.sum(axis=1)
-        w0, w1 = 1.0 / jc_h, 1.0 / jw_h  # residual scales for the line-search merit
-
-        def residual(td_, om_, td0, om0, grav):
-            """Backward-Euler residuals of Eq. 7 (r0) and Eq. 11 (ri), their merit, and the slopes."""
-            force, df_dw, df_dv, lam_ = self._traction(om_, td_, normal, xi_a, ov)
-            th = np.tanh(td_ / p.rolling_smoothing_rad_s)
-            f_roll = roll_n * th + p.viscous_friction_ns_per_rad * td_
-            r0 = jc_h * (td_ - td0) - l2 * (force.sum(axis=1) - f_roll) - grav
-            ri = jw_h * (om_ - om0) - tq + rw * force + bw * om_
-            merit = (w0 * r0) ** 2 + ((w1 * ri) ** 2).sum(axis=1)
-            return r0, ri, merit, df_dw, df_dv, th, force, lam_
-
-        for _ in range(n_sub):
-            grav = self.gravity_torque_nm(theta)
-            td0, om0 = td.copy(), om.copy()
-            r0, ri, merit, df_dw, df_dv, th, force, lam = residual(td, om, td0, om0, grav)
-            iters = 0
-            for _it in range(NEWTON_MAX_ITER):
-                iters += 1
-                dfroll = roll_n * (1.0 - th * th) / p.rolling_smoothing_rad_s + p.viscous_friction_ns_per_rad
-                d = jw_h + bw + rw * df_dw
-                a = rw * df_dv
-                e = -l2 * df_dw
-                c0 = jc_h + l2 * dfroll - l2 * df_dv.sum(axis=1)
-                ed = e / d
-                dtd = ((ed * ri).sum(axis=1) - r0) / (c0 - (ed * a).sum(axis=1))
-                dom = (-ri - a * dtd[:, None]) / d
-                if max(np.abs(dtd).max(), np.abs(dom).max()) < NEWTON_TOL_RAD_S:
-                    td, om = td + dtd, om + dom  # converged: the last step is quadratically small
-                    break
-                alpha = np.ones(b)
-                for _ls in range(LINE_SEARCH_HALVINGS):
-                    t_td, t_om = td + alpha * dtd, om + alpha[:, None] * dom
-                    trial = residual(t_td, t_om, td0, om0, grav)
-                    t_merit = trial[2]
-                    bad = t_merit > merit * (1.0 - 1e-4 * alpha) + 1e-30
-                    if not bad.any():
-                        break
-                    alpha = np.where(bad, 0.5 * alpha, alpha)
-                td, om = t_td, t_om
-                r0, ri, merit, df_dw, df_dv, th, force, lam = trial
-            worst = max(worst, iters)
-            theta = theta + h * td
-            wa = wa + h * om
+        pv, mf, cv = self._packed()
+        theta, td = s.theta_rad.copy(), s.theta_dot_rad_s.copy()
+        om, wa = s.omega_rad_s.copy(), s.wheel_angle_rad.copy()
+        normal, force, lam = np.empty((b, 3)), np.empty((b, 3)), np.empty((b, 3))
+        limits = np.array([NEWTON_MAX_ITER, NEWTON_TOL_RAD_S, LINE_SEARCH_HALVINGS], dtype=float)
+        worst = kernels.plant_step(pv, mf, cv, n_sub, dt_s / n_sub, limits, theta, td, om, wa, tq, xi_a, ov,
+                                   normal, force, lam)
         # force and slip of the last evaluation: within the Newton tolerance of the final state
         self.state = PlantState(theta, td, om, wa)
-        return PlantOutput(self.state.copy(), normal, force, lam, np.array(tq), worst)
+        return PlantOutput(self.state.copy(), normal, force, lam, tq, int(worst))
+
+    def _packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The kernels' flat parameter vectors, rebuilt when ``params`` is replaced."""
+        if self._packed_for is not self.params:
+            self._packed_cache = pack_params(self.params)
+            self._packed_for = self.params
+        return self._packed_cache
+
+
+def _rows(x: object, b: int) -> np.ndarray:
+    """A C-contiguous float (B, 3) copy of a scalar, (3,) or (B, 3) input."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (b, 3)), dtype=float).copy()
+
+
+def pack_params(p: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(plant vector, magic-formula rows B, C, D, E (4, 3), clamp vector) in kernels.py's order."""
+    pv = np.array([
+        p.crawler_inertia_kgm2, p.wheel_inertia_kgm2, p.contact_radius_m, p.wheel_radius_m,
+        p.wheel_viscous_nms_per_rad, p.rolling_resistance_coeff, p.viscous_friction_ns_per_rad,
+        p.rolling_smoothing_rad_s, p.slip_speed_floor_m_s, p.com_distance_m, p.weight_in_plane_n,
+        p.com_angle_offset_rad, p.internal_step_s,
+    ], dtype=float)
+    mf = np.ascontiguousarray(np.stack([p.magic.b, p.magic.c, p.magic.d, p.magic.e]).astype(float))
+    return pv, mf, clamp_vector(p.clamp, p.weight_in_plane_n, p.piston_scale)

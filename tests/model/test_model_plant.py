@@ -111,36 +111,42 @@ def test_batch_equals_single_runs(profile):
     for i, sc in enumerate(scales):
         single = simulate(profile, "3wd", s1, make_controller("pid", profile, "3wd", s1), duration_s=4.0,
                           xi_scale=sc, noise=False)
-        assert np.allclose(batch.crawler_angle_rad[:, i], single.crawler_angle_rad[:, 0], atol=1e-6)
-        assert np.allclose(batch.slip[:, i], single.slip[:, 0], atol=1e-5)
+        # each row is solved on its own: a batch element is its batch-of-one run, bit for bit
+        assert np.array_equal(batch.crawler_angle_rad[:, i], single.crawler_angle_rad[:, 0])
+        assert np.array_equal(batch.slip[:, i], single.slip[:, 0])
+        assert np.array_equal(batch.torque_cmd_nm[:, i], single.torque_cmd_nm[:, 0])
     # the rows really differ: less traction, more slip
     assert batch.slip[:, 0, 1].mean() > batch.slip[:, 3, 1].mean()
 
 
-def _reversing_chatter(plant: CrawlerPlant, steps: int) -> np.ndarray:
-    rng = np.random.default_rng(0)
-    driven = np.array(plant.params.driven, dtype=float)
-    thetas = []
-    for k in range(steps):
-        t = k * DT
-        tq = (54.0 * np.sign(np.sin(2 * np.pi * t / 6)) + rng.normal(0, 20, (plant.batch, 3))) * driven
-        out = plant.step(tq, DT, np.array([0.5, 0.9, 1.3]))
-        assert np.all(np.isfinite(out.state.omega_rad_s)) and np.all(np.isfinite(out.traction_n))
-        thetas.append(out.state.theta_rad.copy())
-    return np.array(thetas)
-
-
 def test_reversing_chattering_torques_stay_accurate_at_the_newton_cap(profile, monkeypatch):
     """Drive forward and back through standstill with noisy torque (S2): Newton may hit its cap at the
-    slip kinks in a few steps; the accepted iterate must still be within 1e-4 rad of a 300-iteration solve."""
+    slip kinks in a few steps; from the same state, the accepted iterate must be within 1e-5 rad and
+    1e-3 rad/s of a 300-iteration solve (each row is solved on its own, so the rows' trajectories
+    afterwards are chaotic in these errors and are not compared)."""
     import crawlerbench.model.plant as plant_module
 
     p = plant_params(profile, "3wd", load_scenario("s2").doc)
-    capped = _reversing_chatter(CrawlerPlant(p, batch=3), 500)
-    monkeypatch.setattr(plant_module, "NEWTON_MAX_ITER", 300)
-    exact = _reversing_chatter(CrawlerPlant(p, batch=3), 500)
-    assert np.max(np.abs(capped - exact)) < 1e-4
-    assert np.ptp(capped[:, 2]) > 0.01  # it really moved (and came back)
+    plant, exact = CrawlerPlant(p, batch=3), CrawlerPlant(p, batch=3)
+    rng = np.random.default_rng(0)
+    driven = np.array(plant.params.driven, dtype=float)
+    xi = np.array([0.5, 0.9, 1.3])
+    capped_steps, thetas = 0, []
+    monkeypatch.setattr(plant_module, "NEWTON_MAX_ITER", 20)
+    for k in range(500):
+        tq = (54.0 * np.sign(np.sin(2 * np.pi * k * DT / 6)) + rng.normal(0, 20, (3, 3))) * driven
+        exact.state = plant.state.copy()
+        out = plant.step(tq, DT, xi)
+        assert np.all(np.isfinite(out.state.omega_rad_s)) and np.all(np.isfinite(out.traction_n))
+        monkeypatch.setattr(plant_module, "NEWTON_MAX_ITER", 300)
+        ref = exact.step(tq, DT, xi)
+        monkeypatch.setattr(plant_module, "NEWTON_MAX_ITER", 20)
+        capped_steps += out.newton_iterations >= 20
+        assert np.max(np.abs(out.state.theta_rad - ref.state.theta_rad)) < 1e-5
+        assert np.max(np.abs(out.state.theta_dot_rad_s - ref.state.theta_dot_rad_s)) < 1e-3
+        thetas.append(out.state.theta_rad.copy())
+    assert capped_steps >= 1  # the cap was really reached
+    assert np.ptp(np.array(thetas)[:, 2]) > 0.01  # it really moved (and came back)
 
 
 def test_nominal_runs_converge_well_below_the_newton_cap(profile, nom):
@@ -148,4 +154,4 @@ def test_nominal_runs_converge_well_below_the_newton_cap(profile, nom):
 
     plant = CrawlerPlant(plant_params(profile, "3wd", nom))
     worst = max(plant.step(np.full((1, 3), 50.0), DT, 1.0).newton_iterations for _ in range(500))
-    assert worst < plant_module.NEWTON_MAX_ITER // 2
+    assert worst <= 10 < plant_module.NEWTON_MAX_ITER
