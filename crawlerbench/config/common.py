@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from typing import Annotated, Generic, TypeVar
 
-from pydantic import AfterValidator, BaseModel, ConfigDict
+from pydantic import AfterValidator, BaseModel, ConfigDict, model_validator
 
 T = TypeVar("T")
 
-SOURCE_KINDS = ("paper", "datasheet", "estimate", "derived", "guess", "measured", "convention")
+SOURCE_KINDS = ("paper", "datasheet", "estimate", "calibrated", "derived", "guess", "measured", "convention")
 
 
 def _check_source(text: str) -> str:
@@ -35,10 +35,29 @@ class Strict(BaseModel):
 
 
 class Sourced(Strict, Generic[T]):
-    """A parameter value together with where it comes from."""
+    """A parameter value together with where it comes from.
+
+    ``bounds`` (optional, numbers only): the physically plausible range ``[low, high]`` within which
+    ``crawlerbench calibrate`` may move an estimated value; the value itself must lie inside it.
+    """
 
     value: T
     source: Source
+    bounds: tuple[float, float] | None = None
+
+    @model_validator(mode="after")
+    def _within_bounds(self) -> Sourced[T]:
+        if self.bounds is None:
+            return self
+        lo, hi = self.bounds
+        if not lo < hi:
+            raise ValueError(f"bounds [low, high] with low < high, found [{lo:g}, {hi:g}]")
+        v = self.value
+        if not isinstance(v, int | float) or isinstance(v, bool):
+            raise ValueError("bounds only on a numeric value")
+        if not lo <= v <= hi:
+            raise ValueError(f"a value within its bounds [{lo:g}, {hi:g}], found {v:g}")
+        return self
 
 
 def positive(v: float) -> float:

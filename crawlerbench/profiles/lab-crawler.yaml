@@ -9,20 +9,20 @@ description: One clamp of the SubC Partners pipe crawler on a 1.08 m member, thr
 crawler:
   member_diameter_m: {value: 1.08, source: "paper: Section 2 (test member)"}
   rest_angle_rad: {value: -1.1, source: "paper: Section 5.3 (equilibrium position, start of every test)"}
-  mass_kg: {value: 120.0, source: "estimate: aluminium clamp frame, two arms, hydraulic piston and three drivetrains with motors; calibrated with com_distance_m so gravity at 1 rad from rest still leaves the 3wd PID torque headroom (docs/model.md)"}
-  inertia_kgm2: {value: 60.0, source: "estimate: 120 kg at a radius of gyration of about 0.7 m about the member axis"}
-  com_distance_m: {value: 0.20, source: "estimate: the frame is nearly balanced around the member; L1*m*g = 235 Nm (docs/model.md)"}
-  wheel_radius_m: {value: 0.035, source: "estimate: 70 mm nylon wheels; calibrated so 3 x 54 Nm leaves torque headroom over the rolling resistance (docs/model.md)"}
-  wheel_inertia_kgm2: {value: 5.0, source: "estimate: rotor + gearhead about 2e-5 kg m2 (maxon EC with GP 52 C class) reflected through (353*1.4)^2 = 2.44e5; calibrated so the paper's Kp = 2436 gives a loop crossover near 40 rad/s at 50 Hz (docs/model.md)"}
-  wheel_viscous_nms_per_rad: {value: 6.0, source: "estimate: gearhead drag of about 4.6 Nm at the wheel at 0.05 rad/s crawler rate (0.77 rad/s wheel speed), i.e. some 90 % efficiency at 42 Nm"}
-  rolling_resistance_coeff: {value: 0.0963, source: "estimate: calibrated (docs/model.md): resistance of about 80 % of the 3wd traction capacity at the rest angle, so 3wd+PID slips between xi 0.9 and 0.53 and 2wd is marginal at xi 1 (Table 6); nylon wheels with embedded sand grains and a 5.2 deg shaft misalignment scrub"}
-  viscous_friction_ns_per_rad: {value: 100.0, source: "estimate: small drive viscous friction (5 N at 0.05 rad/s)"}
+  mass_kg: {value: 120.0, bounds: [80.0, 250.0], source: "estimate: aluminium clamp frame, two arms, hydraulic piston and three drivetrains with motors; calibrated with com_distance_m so gravity at 1 rad from rest still leaves the 3wd PID torque headroom (docs/model.md)"}
+  inertia_kgm2: {value: 60.0, bounds: [20.0, 150.0], source: "estimate: 120 kg at a radius of gyration of about 0.7 m about the member axis"}
+  com_distance_m: {value: 0.20, bounds: [0.05, 0.40], source: "estimate: the frame is nearly balanced around the member; L1*m*g = 235 Nm (docs/model.md)"}
+  wheel_radius_m: {value: 0.035, bounds: [0.030, 0.045], source: "estimate: 70 mm nylon wheels; calibrated so 3 x 54 Nm leaves torque headroom over the rolling resistance (docs/model.md)"}
+  wheel_inertia_kgm2: {value: 5.0, bounds: [2.0, 10.0], source: "estimate: rotor + gearhead about 2e-5 kg m2 (maxon EC with GP 52 C class) reflected through (353*1.4)^2 = 2.44e5; calibrated so the paper's Kp = 2436 gives a loop crossover near 40 rad/s at 50 Hz (docs/model.md)"}
+  wheel_viscous_nms_per_rad: {value: 6.0, bounds: [1.0, 15.0], source: "estimate: gearhead drag of about 4.6 Nm at the wheel at 0.05 rad/s crawler rate (0.77 rad/s wheel speed), i.e. some 90 % efficiency at 42 Nm"}
+  rolling_resistance_coeff: {value: 0.0963, bounds: [0.02, 0.15], source: "estimate: calibrated (docs/model.md): resistance of about 80 % of the 3wd traction capacity at the rest angle, so 3wd+PID slips between xi 0.9 and 0.53 and 2wd is marginal at xi 1 (Table 6); nylon wheels with embedded sand grains and a 5.2 deg shaft misalignment scrub"}
+  viscous_friction_ns_per_rad: {value: 100.0, bounds: [0.0, 500.0], source: "estimate: small drive viscous friction (5 N at 0.05 rad/s)"}
   rolling_smoothing_rad_s: {value: 0.005, source: "estimate: smooth sign of rolling friction near standstill (10 % of the reference rate)"}
   slip_speed_floor_m_s: {value: 0.001, source: "estimate: 4 % of the 2.7 cm/s contact speed at 0.05 rad/s; guards Eq. 12 at standstill"}
 
 clamp:
   drivetrain_angle_deg: {value: 116.0, source: "paper: Section 5.1 (measured beta, nominally 120)"}
-  piston_force_n: {value: 12500.0, source: "estimate: hydraulic cylinder of 40 mm bore at 100 bar; gives wheel-pair forces of 9-11 kN, so 5 kN load cells saturate on some wheels (Fig. 8)"}
+  piston_force_n: {value: 12500.0, bounds: [8000.0, 16000.0], source: "estimate: hydraulic cylinder of 40 mm bore at 100 bar; gives wheel-pair forces of 9-11 kN, so 5 kN load cells saturate on some wheels (Fig. 8)"}
   l_1a_m: {value: 0.20, source: "estimate: arm joint A to wheel 1 contact line"}
   l_la_m: {value: 0.25, source: "estimate: arm joint A to the left link"}
   l_3b_m: {value: 0.20, source: "estimate: arm joint B to wheel 3 contact line (mirror of A)"}
@@ -91,9 +91,9 @@ controllers:
     supervisor_on: {value: 0.10, source: "paper: Eq. 14"}
     supervisor_off: {value: 0.05, source: "paper: Eq. 14"}
     switching: sign
-    boundary_layer: {value: 0.05, source: "estimate: slip-error width of the saturation band (boundary switching only); 0.02 is narrower than the discrete loop tolerates on wheel 2 (rho/phi vs R_w*dF/dlambda at 50 Hz) and lost surface range, 0.05 keeps the sign law's range with a third of its chattering (docs/results.md)"}
-    transfer_time_constant_s: {value: 0.04, source: "estimate: bumpless hand-over PID <-> slip law, two 50 Hz samples (paper silent)"}
-    rate_filter_time_s: {value: 0.05, source: "estimate: complementary filter of the IMU rate against the slowest wheel for the slip estimate; 0.05 s removes the Table 1 gyro noise and the 43 Hz sample-and-hold lag that trip the 0.10 supervisor on a wheel that does not slip (paper silent; docs/slip-controller.md)"}
+    boundary_layer: {value: 0.05, bounds: [0.02, 0.20], source: "estimate: slip-error width of the saturation band (boundary switching only); 0.02 is narrower than the discrete loop tolerates on wheel 2 (rho/phi vs R_w*dF/dlambda at 50 Hz) and lost surface range, 0.05 keeps the sign law's range with a third of its chattering (docs/results.md)"}
+    transfer_time_constant_s: {value: 0.04, bounds: [0.02, 0.20], source: "estimate: bumpless hand-over PID <-> slip law, two 50 Hz samples (paper silent)"}
+    rate_filter_time_s: {value: 0.05, bounds: [0.0, 0.20], source: "estimate: complementary filter of the IMU rate against the slowest wheel for the slip estimate; 0.05 s removes the Table 1 gyro noise and the 43 Hz sample-and-hold lag that trip the 0.10 supervisor on a wheel that does not slip (paper silent; docs/slip-controller.md)"}
 
 can:
   interface: socketcan
