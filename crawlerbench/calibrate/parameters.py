@@ -69,7 +69,7 @@ def select_parameters(profile: Profile, names: list[str] | None, where: str = "-
     if names is None:
         if not avail:
             raise ConfigError([f"{profile.name}: (profile): expected at least one estimate with bounds, found none"])
-        return avail
+        names = [p.path for p in avail]
     by_path = {p.path: p for p in avail}
     short = {p.path.rsplit(".", 1)[-1]: p for p in avail}
     chosen = []
@@ -79,6 +79,10 @@ def select_parameters(profile: Profile, names: list[str] | None, where: str = "-
             raise ConfigError([f"{where}: expected fittable parameters (estimates with bounds: "
                                f"{', '.join(sorted(by_path))}), found {n!r}"])
         chosen.append(p)
+    for p in chosen:
+        if not p.low <= p.value <= p.high:
+            raise ConfigError([f"{profile.name}: {p.path}: expected a value within its bounds "
+                               f"[{p.low:g}, {p.high:g}] to start from, found {p.value:g}"])
     return list(dict.fromkeys(chosen))
 
 

@@ -38,7 +38,8 @@ class Sourced(Strict, Generic[T]):
     """A parameter value together with where it comes from.
 
     ``bounds`` (optional, numbers only): the physically plausible range ``[low, high]`` within which
-    ``crawlerbench calibrate`` may move an estimated value; the value itself must lie inside it.
+    ``crawlerbench calibrate`` may move an estimated value (calibrate refuses to start from a value
+    outside them; other commands run a deliberately odd value as given).
     """
 
     value: T
@@ -55,8 +56,6 @@ class Sourced(Strict, Generic[T]):
         v = self.value
         if not isinstance(v, int | float) or isinstance(v, bool):
             raise ValueError("bounds only on a numeric value")
-        if not lo <= v <= hi:
-            raise ValueError(f"a value within its bounds [{lo:g}, {hi:g}], found {v:g}")
         return self
 
 

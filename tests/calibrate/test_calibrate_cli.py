@@ -137,12 +137,17 @@ def test_existing_out_is_never_replaced_and_bad_options_are_one_line(tmp_path):
     assert code == 2 and "no such directory" in stderr
 
 
-def test_bounds_are_validated_in_profiles(tmp_path):
+def test_bounds_are_validated(tmp_path):
     data = yaml.safe_load(Path(load_profile().path).read_text())
-    data["crawler"]["rolling_resistance_coeff"]["bounds"] = [0.1, 0.2]  # 0.0963 outside
+    data["crawler"]["mass_kg"]["bounds"] = [200.0, 100.0]
     f = tmp_path / "p.yaml"
     f.write_text(yaml.safe_dump(data))
     code, _, stderr = invoke("check", str(f))
+    assert code == 2 and "crawler.mass_kg: expected bounds [low, high] with low < high" in stderr
+    data["crawler"]["mass_kg"]["bounds"] = [80.0, 250.0]
+    data["crawler"]["rolling_resistance_coeff"]["bounds"] = [0.1, 0.2]  # 0.0963 outside: calibrate will not start
+    f.write_text(yaml.safe_dump(data))
+    code, _, stderr = invoke("calibrate", "--targets", "paper", "--profile", str(f))
     assert code == 2 and "crawler.rolling_resistance_coeff: expected a value within its bounds" in stderr
 
 
