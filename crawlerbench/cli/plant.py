@@ -66,7 +66,7 @@ def plant_command(
     node_ids = [prof.node_id(dt) for dt in (1, 2, 3)]
     bus = open_bus(settings)
     try:
-        taken = nodes_answering(bus, node_ids)
+        taken = nodes_answering(bus, node_ids, bitrate=settings.bitrate)
         if taken:
             raise UserError(
                 f"{settings.describe()}: node(s) {', '.join(map(str, taken))} already answer: refusing to "

@@ -7,11 +7,11 @@ import json
 import typer
 from rich.table import Table
 
-from ..bus import TraceError, connect_network
+from ..bus import BusSendError, TraceError, connect_network
 from ..config import load_profile
 from ..devices.probe import ProbeResult, probe
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, TRACE_OPTION, bus_settings
-from .common import EXIT_FAIL, EXIT_OK, UserError, console, guarded
+from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, console, guarded
 
 
 def _hex(value: int | None) -> str:
@@ -37,6 +37,9 @@ def probe_command(
     profile: str | None = typer.Option(None, "--profile", help="Profile name or path (default lab-crawler)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     timeout: float = typer.Option(1.0, "--timeout", help="Seconds to listen for answers (0.05..30)."),
+    all_ids: bool = typer.Option(
+        False, "--all", help="Ask every node ID 1..127 (paced for the transmit queue), not only the profile's."
+    ),
     trace: str | None = TRACE_OPTION,
 ) -> None:
     """Scan the bus; exit 0 when every profile node is present and matches, 1 otherwise, 3 without a bus."""
@@ -49,7 +52,9 @@ def probe_command(
     except TraceError as exc:
         raise UserError(f"--trace: {exc}") from None
     try:
-        result = probe(network, prof, timeout_s=timeout)
+        result = probe(network, prof, timeout_s=timeout, all_ids=all_ids)
+    except BusSendError as exc:
+        raise UserError(f"{settings.describe()}: {exc}", EXIT_BUS) from None
     finally:
         network.disconnect()
     if as_json:
@@ -60,6 +65,8 @@ def probe_command(
         console.print(_table(result, settings.describe()))
         for line in result.missing:
             console.print(f"missing: {line}", markup=False)
+        if result.send_retries:
+            console.print(f"transmit queue full: {result.send_retries} send(s) retried", markup=False)
         console.print("all profile nodes present" if result.complete else "incomplete", markup=False)
     raise typer.Exit(EXIT_OK if result.complete else EXIT_FAIL)
 

@@ -1,6 +1,7 @@
-"""Who is on the bus: listen for heartbeats / boot-ups, ask every ID 1..127 for 0x1000 by SDO at once,
-then read 0x1018:01..03 from each node that answered; classify (EPOS4 / IMU / unknown) and compare
-with the profile. Everything is bounded by ``timeout_s``; nothing is written to any node.
+"""Who is on the bus: listen for heartbeats / boot-ups, ask the profile's nodes (or every ID 1..127)
+for 0x1000 by SDO, paced so the transmit queue takes it (``bus/pacing.py``), then read 0x1018:01..03
+from each node that answered; classify (EPOS4 / IMU / unknown) and compare with the profile.
+Everything is bounded by ``timeout_s`` plus the pacing; nothing is written to any node.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 import canopen
 from canopen.sdo.exceptions import SdoError
 
+from ..bus.pacing import retry_on_full_queue, send_paced
 from ..config.profile import Profile
 from ..protocol import cobid, nmt
 from ..protocol import objects as od
@@ -39,13 +41,16 @@ class ProbedNode:
 class ProbeResult:
     nodes: list[ProbedNode] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)  # profile nodes not found / not matching
+    asked: list[int] = field(default_factory=list)  # node IDs sent an SDO request
+    send_retries: int = 0  # sends that found the transmit queue full and were retried
 
     @property
     def complete(self) -> bool:
         return not self.missing
 
     def to_dict(self) -> dict:
-        return {"complete": self.complete, "missing": self.missing, "nodes": [asdict(n) for n in self.nodes]}
+        return {"complete": self.complete, "missing": self.missing, "asked": self.asked,
+                "send_retries": self.send_retries, "nodes": [asdict(n) for n in self.nodes]}
 
 
 class _Listener:
@@ -99,7 +104,7 @@ def _read_u32(network: canopen.Network, node_id: int, sub: int, timeout_s: float
     client.MAX_RETRIES = 1  # one attempt; canopen 2.4.1 loops forever on 0
     network.subscribe(client.tx_cobid, client.on_response)
     try:
-        data = client.upload(od.IDENTITY, sub)
+        data, _ = retry_on_full_queue(lambda: client.upload(od.IDENTITY, sub), f"node {node_id}: SDO 0x1018:{sub:02X}")
         return struct.unpack_from("<I", data + bytes(4))[0]
     except SdoError:
         return None
@@ -107,55 +112,52 @@ def _read_u32(network: canopen.Network, node_id: int, sub: int, timeout_s: float
         network.unsubscribe(client.tx_cobid, client.on_response)
 
 
-def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) -> ProbeResult:
-    """Scan the bus for about ``timeout_s`` (plus short identity reads of the nodes that answered)."""
-    can_cfg = profile.can
+def _bitrate(network: canopen.Network, profile: Profile) -> int:
+    settings = getattr(network, "settings", None)
+    return getattr(settings, "bitrate", None) or profile.can.bitrate.value
+
+
+def _ask(network: canopen.Network, node_ids: list[int], bitrate: int) -> int:
+    """SDO upload of 0x1000 to each node, paced; returns the retries (BusSendError on a bus error)."""
+    def send(n: int):
+        return lambda: network.send_message(cobid.COB_SDO_RX + n, UPLOAD_DEVICE_TYPE)
+    return send_paced(((f"SDO request to node {n}", send(n)) for n in node_ids), bitrate)
+
+
+@dataclass
+class _Heard:
+    """What the listener collected while the probe listened."""
+
+    nmt: dict[int, int]
+    types: dict[int, int | None]
+    imu_frames: int
+
+
+def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0, all_ids: bool = False) -> ProbeResult:
+    """Scan the bus for about ``timeout_s`` (plus short identity reads of the nodes that answered).
+
+    By default only the profile's drives and IMU are asked; ``all_ids`` asks 1..127. Heartbeats of any
+    node are listened for either way. Raises ``BusSendError`` (one line) when the bus refuses frames.
+    """
     expect: dict[int, str] = {d.node_id.value: f"EPOS4 (drivetrain {d.drivetrain})" for d in profile.drivetrains}
-    imu_id = can_cfg.imu_node_id.value
+    imu_id = profile.can.imu_node_id.value
     expect[imu_id] = "IMU"
-    listener = _Listener(network, can_cfg.imu.can_id)
+    asked = list(range(1, 128)) if all_ids else sorted(expect)
+    listener = _Listener(network, profile.can.imu.can_id)
     try:
-        for n in range(1, 128):
-            network.send_message(cobid.COB_SDO_RX + n, UPLOAD_DEVICE_TYPE)
+        retries = _ask(network, asked, _bitrate(network, profile))
         time.sleep(timeout_s)
         with listener.lock:
-            nmt_states = dict(listener.nmt)
-            types = dict(listener.device_type)
-            imu_frames = listener.imu_frames
+            heard = _Heard(dict(listener.nmt), dict(listener.device_type), listener.imu_frames)
     finally:
         listener.close()
     read_timeout = min(0.2, max(0.02, timeout_s / 5))
-    result = ProbeResult()
-    ident = can_cfg.drive
-    for node_id in sorted(set(nmt_states) | set(types) | ({imu_id} if imu_frames else set())):
-        node = ProbedNode(node_id=node_id, device_type=types.get(node_id), expected=expect.get(node_id))
-        state = nmt_states.get(node_id)
-        node.nmt_state = nmt.NMT_STATE_NAMES.get(state, f"0x{state:02X}") if state is not None else None
-        if node_id in types:
-            node.vendor_id = _read_u32(network, node_id, 1, read_timeout)
-            node.product_code = _read_u32(network, node_id, 2, read_timeout)
-            node.revision = _read_u32(network, node_id, 3, read_timeout)
-        if node.device_type == od.DEVICE_TYPE_CIA402_SERVO and node.vendor_id == od.VENDOR_MAXON:
-            node.kind = "EPOS4"
-        elif node_id == imu_id and (imu_frames or node_id in types or node_id in nmt_states):
-            node.kind = "IMU"
-            node.note = f"{imu_frames} frame(s) at 0x{can_cfg.imu.can_id:03X}" if imu_frames else "no rate frames"
-        if node.expected is not None:
-            if node.expected.startswith("EPOS4"):
-                problems = []
-                if node.kind != "EPOS4":
-                    problems.append("not an EPOS4")
-                elif node.product_code != ident.product_code.value:
-                    want = ident.product_code.value
-                    problems.append(f"product 0x{node.product_code or 0:08X}, expected 0x{want:08X}")
-                elif ident.revision.value is not None and node.revision != ident.revision.value:
-                    problems.append(f"revision 0x{node.revision or 0:08X}, expected 0x{ident.revision.value:08X}")
-                node.matches = not problems
-                node.note = "; ".join(problems)
-            else:
-                node.matches = imu_frames > 0 or node_id in types or node_id in nmt_states
-                if not imu_frames:
-                    node.note = f"no frames at 0x{can_cfg.imu.can_id:03X} (framing {can_cfg.imu.kind})"
+    result = ProbeResult(asked=asked, send_retries=retries)
+    seen = set(heard.nmt) | set(heard.types) | ({imu_id} if heard.imu_frames else set())
+    for node_id in sorted(seen):
+        node = _describe(network, node_id, heard, profile, read_timeout)
+        node.expected = expect.get(node_id)
+        _judge(node, heard, profile)
         result.nodes.append(node)
     found = {n.node_id: n for n in result.nodes}
     for node_id, what in sorted(expect.items()):
@@ -165,3 +167,45 @@ def probe(network: canopen.Network, profile: Profile, timeout_s: float = 1.0) ->
         elif not n.matches:
             result.missing.append(f"node {node_id}: {what} does not match ({n.note})")
     return result
+
+
+def _describe(network: canopen.Network, node_id: int, heard: _Heard, profile: Profile, read_timeout: float
+              ) -> ProbedNode:
+    """Identity (for nodes that answered the SDO) and kind of one node that was heard."""
+    node = ProbedNode(node_id=node_id, device_type=heard.types.get(node_id))
+    state = heard.nmt.get(node_id)
+    node.nmt_state = nmt.NMT_STATE_NAMES.get(state, f"0x{state:02X}") if state is not None else None
+    if node_id in heard.types:
+        node.vendor_id = _read_u32(network, node_id, 1, read_timeout)
+        node.product_code = _read_u32(network, node_id, 2, read_timeout)
+        node.revision = _read_u32(network, node_id, 3, read_timeout)
+    imu = profile.can.imu
+    if node.device_type == od.DEVICE_TYPE_CIA402_SERVO and node.vendor_id == od.VENDOR_MAXON:
+        node.kind = "EPOS4"
+    elif node_id == profile.can.imu_node_id.value:
+        node.kind = "IMU"
+        node.note = f"{heard.imu_frames} frame(s) at 0x{imu.can_id:03X}" if heard.imu_frames else "no rate frames"
+    return node
+
+
+def _judge(node: ProbedNode, heard: _Heard, profile: Profile) -> None:
+    """``matches`` and ``note`` for a node the profile names (left None for others)."""
+    if node.expected is None:
+        return
+    ident = profile.can.drive
+    if node.expected.startswith("EPOS4"):
+        problems = []
+        if node.kind != "EPOS4":
+            problems.append("not an EPOS4")
+        elif node.product_code != ident.product_code.value:
+            want = ident.product_code.value
+            problems.append(f"product 0x{node.product_code or 0:08X}, expected 0x{want:08X}")
+        elif ident.revision.value is not None and node.revision != ident.revision.value:
+            problems.append(f"revision 0x{node.revision or 0:08X}, expected 0x{ident.revision.value:08X}")
+        node.matches = not problems
+        node.note = "; ".join(problems)
+        return
+    node.matches = True  # the IMU was heard (SDO, heartbeat or rate frames), or it would not be listed
+    if not heard.imu_frames:
+        imu = profile.can.imu
+        node.note = f"no frames at 0x{imu.can_id:03X} (framing {imu.kind})"

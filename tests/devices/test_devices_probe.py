@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import threading
 
+import can
 import pytest
+from full_queue_bus import FullQueueBus
+from full_queue_bus import virtual as full_queue_virtual
 from typer.testing import CliRunner
 
-from crawlerbench.bus import BusSettings, connect_network
+from crawlerbench.bus import BenchNetwork, BusSettings, connect_network, pacing
+from crawlerbench.bus import network as network_module
 from crawlerbench.cli.app import app
+from crawlerbench.devices.occupancy import nodes_answering
 from crawlerbench.devices.probe import probe
 
 pytestmark = pytest.mark.timeout(20)
@@ -92,3 +98,89 @@ def test_cli_probe_exit_0_table_when_complete(make_peers, channel: str) -> None:
 def test_cli_probe_rejects_bad_timeout() -> None:
     result = CliRunner().invoke(app, ["probe", "-i", "virtual", "-c", "x", "--timeout", "0"])
     assert result.exit_code == 2 and "--timeout" in result.output
+
+
+# ---- pacing for the transmit queue (SocketCAN txqueuelen 10: errno 105 on a burst) -----------------
+
+def _network_on(bus: FullQueueBus) -> BenchNetwork:
+    net = BenchNetwork(bus, BusSettings("virtual", "full-queue", 1_000_000))
+    net.NOTIFIER_CYCLE = 0.05
+    net.connect()
+    return net
+
+
+def _requests(bus: FullQueueBus) -> list[int]:
+    """Node IDs sent the scan's SDO upload of 0x1000 (identity reads of 0x1018 left out), with repeats."""
+    return sorted(m.arbitration_id - 0x600 for m in bus.sent
+                  if 0x601 <= m.arbitration_id <= 0x67F and bytes(m.data[1:4]) == b"\x00\x10\x00")
+
+
+def test_an_unpaced_burst_overflows_a_txqueuelen_10_queue(channel: str) -> None:
+    bus = full_queue_virtual(channel, depth=10)
+    try:
+        with pytest.raises(can.CanOperationError) as info:
+            for n in range(1, 128):
+                bus.send(can.Message(arbitration_id=0x600 + n, data=bytes(8), is_extended_id=False))
+        assert info.value.error_code == errno.ENOBUFS
+    finally:
+        bus.shutdown()
+
+
+def test_probe_all_is_paced_for_a_txqueuelen_10_queue(make_peers, channel: str, profile) -> None:
+    make_peers(imu=False)
+    bus = full_queue_virtual(channel, depth=10, frame_s=135e-6)  # 1 Mbit/s worst-case frames
+    net = _network_on(bus)
+    try:
+        result = probe(net, profile, timeout_s=0.3, all_ids=True)
+    finally:
+        net.disconnect()
+    assert bus.refused == 0 and result.send_retries == 0
+    assert _requests(bus) == list(range(1, 128)) and result.asked == list(range(1, 128))
+    assert {n.node_id for n in result.nodes if n.kind == "EPOS4"} == {5, 6, 7}
+
+
+def test_probe_retries_with_backoff_when_the_queue_is_full(make_peers, channel: str, profile) -> None:
+    make_peers(imu=False)
+    bus = full_queue_virtual(channel, depth=3, frame_s=0.002)  # drains slower than the pacing: must retry
+    net = _network_on(bus)
+    try:
+        result = probe(net, profile, timeout_s=0.3, all_ids=True)
+    finally:
+        net.disconnect()
+    assert result.send_retries > 0 and bus.refused >= result.send_retries  # identity reads retry too
+    assert _requests(bus) == list(range(1, 128))  # every request went out exactly once
+    assert {n.node_id for n in result.nodes if n.kind == "EPOS4"} == {5, 6, 7}
+
+
+def test_probe_asks_only_the_profile_nodes_by_default(make_peers, channel: str, profile) -> None:
+    make_peers(imu=False)
+    bus = full_queue_virtual(channel)
+    net = _network_on(bus)
+    try:
+        result = probe(net, profile, timeout_s=0.2)
+    finally:
+        net.disconnect()
+    assert _requests(bus) == [5, 6, 7, 120] == result.asked
+
+
+@pytest.mark.parametrize("code, text", [(errno.ENOBUFS, "transmit queue still full after 0.2 s"),
+                                        (errno.ENETDOWN, "Network is down")])
+def test_cli_probe_on_a_refusing_bus_is_one_line_exit_3(monkeypatch, channel: str, code: int, text: str) -> None:
+    refusing = full_queue_virtual(channel, depth=0, error_code=code)
+    monkeypatch.setattr(network_module, "open_bus", lambda settings: refusing)
+    monkeypatch.setattr(pacing, "DEFAULT_RETRY_S", 0.2)
+    result = CliRunner().invoke(app, ["probe", "-i", "virtual", "-c", channel, "--timeout", "0.1"])
+    assert result.exit_code == 3, result.output
+    assert "Traceback" not in result.output and isinstance(result.exception, SystemExit | None)
+    lines = [ln for ln in result.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and text in lines[0] and "node 5" in lines[0]
+
+
+def test_occupancy_scan_is_paced_and_retried(make_peers, channel: str) -> None:
+    make_peers(imu=False)
+    bus = full_queue_virtual(channel, depth=2, frame_s=0.002)
+    try:
+        assert nodes_answering(bus, list(range(1, 40)), timeout_s=0.3) == [5, 6, 7]
+    finally:
+        bus.shutdown()
+    assert bus.refused > 0 and _requests(bus) == list(range(1, 40))
