@@ -75,7 +75,8 @@ def format_validation_error(file: str, err: ValidationError) -> list[str]:
             for prefix in ("Value error, ", "Input should be ", "Assertion failed, "):
                 if text.startswith(prefix):
                     text = text[len(prefix):]
-            msg = f"expected {text}, found {_describe(e.get('input'))}"
+            # a validator that names what it found itself: don't append the whole input object
+            msg = f"expected {text}" if ", found " in text else f"expected {text}, found {_describe(e.get('input'))}"
         problems.append(f"{file}: {loc}: {msg}")
     return problems
 

@@ -14,6 +14,7 @@ from .common import NonNegativeFloat, PositiveFloat, Sourced, Strict
 
 SetupName = Literal["1wd", "2wd", "3wd"]
 SETUP_NAMES: tuple[str, ...] = ("1wd", "2wd", "3wd")
+MOTOR_DATA_TOLERANCE_UNM = 1.0  # 0x6076 vs 0x3001:01 x 0x3001:05 / 1000: the drive rounds to whole µNm
 
 
 class CrawlerBody(Strict):
@@ -161,6 +162,19 @@ class DriveIdentity(Strict):
     encoder_increments_per_rev: Sourced[PositiveFloat] = Field(description="0x3000:05")
     velocity_unit: Sourced[int] = Field(description="0x60A9 (rpm = 0x00B44700)")
     comm_loss_action: Sourced[int] = Field(description="0x6007")
+
+    @model_validator(mode="after")
+    def _motor_data(self) -> DriveIdentity:
+        """maxon drives hold 0x6076 = 0x3001:01 x 0x3001:05 / 1000 (µNm = mA x µNm/A / 1000): a triple
+        that breaks it cannot come from one drive. Tolerance: the drive's integer rounding (< 1 µNm)."""
+        product = self.nominal_current_ma.value * self.torque_constant_unm_per_a.value / 1000.0
+        if abs(self.motor_rated_torque_unm.value - product) >= MOTOR_DATA_TOLERANCE_UNM:
+            raise ValueError(
+                f"motor_rated_torque_unm = nominal_current_ma x torque_constant_unm_per_a / 1000 "
+                f"(0x6076 = 0x3001:01 x 0x3001:05 / 1000 on maxon drives) = {product:g} (within "
+                f"{MOTOR_DATA_TOLERANCE_UNM:g}), found {self.motor_rated_torque_unm.value:g}"
+            )
+        return self
 
 
 class ImuFraming(Strict):

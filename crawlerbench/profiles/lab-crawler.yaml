@@ -114,8 +114,8 @@ can:
     product_code: {value: 0x65520000, source: "datasheet: EPOS4 50/15 0x1018:02"}
     revision: {value: null, source: "convention: any firmware revision is accepted"}
     motor_rated_torque_unm: {value: 85000, source: "estimate: 42 Nm continuous (paper) / (353*1.4) = 0.0850 Nm; 2000 per mille is then 84.01 Nm, so the 84 Nm limit goes out as 1999"}
-    nominal_current_ma: {value: 3000, source: "estimate: maxon EC motor of this size"}
-    torque_constant_unm_per_a: {value: 28300, source: "estimate: rated torque / nominal current"}
+    nominal_current_ma: {value: 2500, source: "estimate: a maxon EC motor of this size; chosen with the torque constant so that 0x3001:01 x 0x3001:05 / 1000 = 0x6076 exactly, as maxon drives hold it (was 3000 with 28300: 84900, not 85000); read it with crawlerbench commission"}
+    torque_constant_unm_per_a: {value: 34000, source: "estimate: derived, 0x6076 / 0x3001:01 = 85000 uNm / 2.5 A; 0x6076 is the anchored value (42 Nm continuous, paper); read it with crawlerbench commission"}
     encoder_increments_per_rev: {value: 4096, source: "guess: 1024-count encoder, quadrature; read 0x3000:05 on the drive"}
     velocity_unit: {value: 0x00B44700, source: "datasheet: EPOS4 default velocity unit rpm"}
     comm_loss_action: {value: 3, source: "datasheet: 0x6007 = 3, quick stop on lost heartbeat"}

@@ -19,7 +19,9 @@ TPDO_COMM = 0x1800
 TPDO_MAP = 0x1A00
 
 # maxon manufacturer objects
-AXIS_CONFIG = 0x3000  # :05 main sensor resolution, increments per motor revolution
+AXIS_CONFIG = 0x3000  # :04 miscellaneous (bit 0: polarity), :05 main sensor resolution, increments per revolution
+AXIS_CONFIG_MISC = 4
+AXIS_CONFIG_RESOLUTION = 5
 MOTOR_DATA = 0x3001  # :01 nominal current mA, :02 output current limit mA, :05 torque constant uNm/A
 SIM_MARKER = 0x5FFF  # simulator only: VISIBLE_STRING "crawlerbench-sim"; absent on real drives
 
@@ -36,6 +38,8 @@ VELOCITY_ACTUAL = 0x606C  # velocity units (rpm by default)
 TARGET_TORQUE = 0x6071  # per mille of 0x6076
 MOTOR_RATED_TORQUE = 0x6076  # uNm
 TORQUE_ACTUAL = 0x6077  # per mille of 0x6076
+MAX_TORQUE = 0x6072  # per mille of 0x6076; absent on the EPOS4 (0x3001:02 limits the current instead)
+MAX_MOTOR_SPEED = 0x6080  # rpm, also limits CST/CSV
 SI_UNIT_VELOCITY = 0x60A9  # 0x00B44700 = rpm
 INTERPOLATION_PERIOD = 0x60C2  # :01 value (ms), :02 index (-3)
 SUPPORTED_DRIVE_MODES = 0x6502

@@ -196,6 +196,8 @@ class SimulatedEpos4:
         self.node.data_store.setdefault(index, {})[sub] = var.encode_raw(value)
 
     def _on_read(self, index: int, subindex: int, od: ODVariable) -> int | None:
+        if index == eo.MOTOR_RATED_TORQUE:
+            return self.rated_torque_unm()
         if index == eo.STATUSWORD:
             return self.statusword
         if index == eo.MODES_DISPLAY:
@@ -320,9 +322,13 @@ class SimulatedEpos4:
     def statusword(self) -> int:
         return self.cia.statusword(self.mode_display)
 
+    def rated_torque_unm(self) -> int:
+        """0x6076 as maxon drives hold it: 0x3001:01 mA x 0x3001:05 µNm/A / 1000, in whole µNm."""
+        return self.raw(eo.MOTOR_DATA, 1) * self.raw(eo.MOTOR_DATA, 5) // 1000
+
     def permille_limit(self) -> float:
         """Torque limit in ‰ of 0x6076: ±2000 and the output current limit times the torque constant."""
-        rated_unm = self.raw(eo.MOTOR_RATED_TORQUE)
+        rated_unm = self.rated_torque_unm()
         current_limit_unm = self.raw(eo.MOTOR_DATA, 2) * self.raw(eo.MOTOR_DATA, 5) / 1000.0
         return min(float(eo.TORQUE_LIMIT_PERMILLE), 1000.0 * current_limit_unm / rated_unm)
 
@@ -344,7 +350,7 @@ class SimulatedEpos4:
         """Torque at the wheel shaft, Nm (zero when the motor is decoupled in this setup)."""
         if not self.driven:
             return 0.0
-        return self.applied_torque_permille / 1000.0 * self.raw(eo.MOTOR_RATED_TORQUE) * 1e-6 * self.gear
+        return self.applied_torque_permille / 1000.0 * self.rated_torque_unm() * 1e-6 * self.gear
 
     @property
     def torque_actual_permille(self) -> int:

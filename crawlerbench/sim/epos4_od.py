@@ -23,6 +23,7 @@ SUPPORTED_MODES_EPOS4 = 0x3A5  # PP, PV, HM, CSP, CSV, CST (maxon DCF)
 DEFAULT_TPDO_TRANSMISSION = 1  # every SYNC
 DEFAULT_RPDO_TRANSMISSION = 255  # asynchronous: applied on reception
 MAPPING_ENTRIES = 8
+SIM_MAX_MOTOR_SPEED_RPM = 10000  # guess: 0x6080 of an EC motor of this size (maxon's DCF default: 50000)
 
 
 def sim_serial(node_id: int) -> int:
@@ -116,6 +117,7 @@ def build_object_dictionary(profile: Profile, node_id: int) -> ObjectDictionary:
         add(_pdo_mapping(eo.TPDO_MAP + n, tpdo_maps.get(n, ())))
     add(_record("axis_configuration", eo.AXIS_CONFIG, [
         _var("highest_sub_index", eo.AXIS_CONFIG, 0, dt.UNSIGNED8, "ro", 5),
+        _var("axis_configuration_miscellaneous", eo.AXIS_CONFIG, 4, dt.UNSIGNED32, "rw", 0),  # bit 0: polarity
         _var("main_sensor_resolution", eo.AXIS_CONFIG, 5, dt.UNSIGNED32, "ro",
              int(ident.encoder_increments_per_rev.value)),
     ]))
@@ -137,9 +139,10 @@ def build_object_dictionary(profile: Profile, node_id: int) -> ObjectDictionary:
     add(_var("position_actual_value", eo.POSITION_ACTUAL, 0, dt.INTEGER32, "ro", 0, mappable=True))
     add(_var("velocity_actual_value", eo.VELOCITY_ACTUAL, 0, dt.INTEGER32, "ro", 0, mappable=True))
     add(_var("target_torque", eo.TARGET_TORQUE, 0, dt.INTEGER16, "rw", 0, mappable=True))
-    add(_var("motor_rated_torque", eo.MOTOR_RATED_TORQUE, 0, dt.UNSIGNED32, "ro",
-             int(ident.motor_rated_torque_unm.value)))
+    add(_var("motor_rated_torque", eo.MOTOR_RATED_TORQUE, 0, dt.UNSIGNED32, "ro",  # from 0x3001, as maxon's
+             int(ident.nominal_current_ma.value) * int(ident.torque_constant_unm_per_a.value) // 1000))
     add(_var("torque_actual_value", eo.TORQUE_ACTUAL, 0, dt.INTEGER16, "ro", 0, mappable=True))
+    add(_var("max_motor_speed", eo.MAX_MOTOR_SPEED, 0, dt.UNSIGNED32, "rw", SIM_MAX_MOTOR_SPEED_RPM))
     add(_var("si_unit_velocity", eo.SI_UNIT_VELOCITY, 0, dt.UNSIGNED32, "ro", int(ident.velocity_unit.value)))
     add(_var("torque_offset", 0x60B2, 0, dt.INTEGER16, "rw", 0, mappable=True))
     period_ms = round(1000.0 / profile.controllers.rate_hz.value)

@@ -47,7 +47,7 @@ def build_od(node_id: int, **overrides: int) -> canopen.ObjectDictionary:
     """An EPOS4-shaped object dictionary with the profile's default identity and scaling."""
     vals = {
         "device_type": od.DEVICE_TYPE_CIA402_SERVO, "vendor_id": od.VENDOR_MAXON, "product_code": 0x65520000,
-        "revision": 0x01700000, "rated_torque": 85000, "nominal_current": 3000, "torque_constant": 28300,
+        "revision": 0x01700000, "rated_torque": 85000, "nominal_current": 2500, "torque_constant": 34000,
         "velocity_unit": od.VELOCITY_UNIT_RPM, "increments": 4096,
     }
     vals.update(overrides)

@@ -68,6 +68,16 @@ def test_scaling_objects_match_profile(bench, profile):
     max_nm = limit_ma / 1000 * d.torque_constant_unm_per_a.value * 1e-6 * gear
     assert profile.drive.torque_max_nm.value <= max_nm < profile.drive.torque_max_nm.value + 0.02
     assert node.sdo[eo.SUPPORTED_DRIVE_MODES].raw & (1 << (eo.MODE_CST - 1))
+    assert node.sdo[eo.AXIS_CONFIG][eo.AXIS_CONFIG_MISC].raw == 0  # polarity object, normal
+    assert node.sdo[eo.MAX_MOTOR_SPEED].raw > 0
+
+
+def test_rated_torque_follows_the_motor_data_as_on_maxon_drives(bench, profile):
+    _, net, _ = bench
+    node = remote(net, profile, 6)
+    node.sdo[eo.MOTOR_DATA][1].raw = 7350
+    node.sdo[eo.MOTOR_DATA][5].raw = 18675
+    assert node.sdo[eo.MOTOR_RATED_TORQUE].raw == 137261  # 7350 mA x 18675 µNm/A / 1000, whole µNm (maxon DCF)
     with pytest.raises(SdoAbortedError):
         node.sdo.upload(0x6072, 0)  # EPOS4 has no max torque object
 
@@ -172,10 +182,11 @@ def test_torque_saturates_at_2000_permille_and_current_limit(bench, profile):
     node.sdo[eo.TARGET_TORQUE].raw = 3000
     assert drive.applied_torque_permille == pytest.approx(drive.permille_limit())
     assert drive.permille_limit() <= 2000
-    node.sdo[eo.MOTOR_DATA][2].raw = 3000  # 3 A * 28.3 mNm/A = 84.9 mNm < 2000 per mille
-    assert drive.applied_torque_permille == pytest.approx(1000 * 3000 * 28300 / 1000 / 85000)
+    kt, rated = profile.can.drive.torque_constant_unm_per_a.value, profile.can.drive.motor_rated_torque_unm.value
+    node.sdo[eo.MOTOR_DATA][2].raw = 3000  # 3 A * 34 mNm/A = 102 mNm: 1200 per mille, under the 2000 limit
+    assert drive.applied_torque_permille == pytest.approx(1000 * 3000 * kt / 1000 / rated)
     node.sdo[eo.TARGET_TORQUE].raw = -3000
-    assert drive.applied_torque_permille == pytest.approx(-1000 * 3000 * 28300 / 1000 / 85000)
+    assert drive.applied_torque_permille == pytest.approx(-1000 * 3000 * kt / 1000 / rated)
     node.sdo[eo.CONTROLWORD].raw = 0x02  # quick stop
     assert drive.cia.state == State.QUICK_STOP_ACTIVE
     assert wait_until(lambda: drive.applied_torque_permille == 0, timeout_s=1.0)
