@@ -18,8 +18,8 @@ app = typer.Typer(
 
 # Add a command by writing cli/<name>.py with register(app) and listing it here.
 COMMAND_MODULES: list[str] = [
-    "check", "probe", "sim", "plant", "run", "sweep", "fit", "validate", "replay", "trial", "campaign", "report",
-    "calibrate",
+    "check", "probe", "commission", "sim", "plant", "run", "sweep", "fit", "validate", "replay", "trial", "campaign",
+    "report", "calibrate",
 ]
 
 

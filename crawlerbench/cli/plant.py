@@ -7,14 +7,17 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import can
 import typer
 
-from ..bus import open_bus
-from ..config import load_profile, load_scenario
+from ..bus import BusSettings, open_bus
+from ..config import ConfigError, load_profile, load_scenario
 from ..config.scenario import FAULT_KINDS
 from ..devices.occupancy import nodes_answering
+from ..devices.od_check import load_od_file, missing_objects
 from ..sim.cia402 import State
 from ..sim.faults import describe, parse_fault_option
 from ..sim.plant import SimulatedPlant
@@ -46,6 +49,10 @@ def plant_command(
         2.0, "--tick-ms", help="Period of the drives' wall-clock duties (heartbeat producer and consumer, "
         "event TPDOs), 0.5..20 ms; longer spares a slow machine's CPU."
     ),
+    od: Path | None = typer.Option(
+        None, "--od", help="Build the drives' object dictionary from this EDS/DCF instead of the built-in one "
+        "(e.g. the shipped crawlerbench/sim/epos4-sim.eds, or a vendor's file)."
+    ),
     status_file: Path | None = typer.Option(
         None, "--status-file", help="Keep the drives' own state as JSON in this file (rewritten on every state "
         "change, each second and at exit), for scripts and tests in another process."
@@ -62,8 +69,33 @@ def plant_command(
         raise UserError(str(exc)) from None
     prof = load_profile(profile).doc
     scen = load_scenario(scenario).doc
+    if od is not None:
+        missing = missing_objects(load_od_file(od), str(od))
+        if missing:
+            raise ConfigError(missing)
     settings = bus_settings(interface, channel, bitrate, prof)
     node_ids = [prof.node_id(dt) for dt in (1, 2, 3)]
+    plant = _open_plant(settings, node_ids, lambda bus: SimulatedPlant(
+        prof, setup, scen, bus, fast=fast, seed=seed, faults=faults, tick_s=tick_ms / 1000.0,
+        od_file=str(od) if od is not None else None))
+    mode = "lock-step (--fast)" if fast else "real time"
+    console.print(
+        f"simulated crawler on {settings.describe()}: drives {', '.join(map(str, node_ids))} + IMU "
+        f"{prof.can.imu_node_id.value} ({prof.can.imu.kind}); profile {prof.name}, setup {setup}, scenario "
+        f"{scen.name}, {mode}, seed {seed}; identity says simulated (0x1018:04 'SIM', 0x5FFF)",
+        markup=False, soft_wrap=True)
+    if od is not None:
+        added = f" (completed from the built-in: {', '.join(plant.od_added)})" if plant.od_added else ""
+        console.print(f"object dictionary: {od}{added}", markup=False, soft_wrap=True)
+    for f in plant.schedule.faults:
+        console.print(f"fault: {describe(f)}", markup=False)
+    console.print("Ctrl-C to stop" if duration is None else f"stopping after {duration:g} s", markup=False)
+    _serve(plant, duration, StatusFile(status_file, plant) if status_file is not None else None)
+
+
+def _open_plant(settings: BusSettings, node_ids: list[int], make: Callable[[can.BusABC], SimulatedPlant]
+                ) -> SimulatedPlant:
+    """Open the bus, refuse to impersonate nodes that already answer there, build the plant on it."""
     bus = open_bus(settings)
     try:
         taken = nodes_answering(bus, node_ids, bitrate=settings.bitrate)
@@ -71,23 +103,13 @@ def plant_command(
             raise UserError(
                 f"{settings.describe()}: node(s) {', '.join(map(str, taken))} already answer: refusing to "
                 "impersonate devices that are on the bus", EXIT_FAIL)
-        plant = SimulatedPlant(prof, setup, scen, bus, fast=fast, seed=seed, faults=faults, tick_s=tick_ms / 1000.0)
+        return make(bus)
     except ValueError as exc:
         bus.shutdown()
         raise UserError(str(exc)) from None
     except BaseException:
         bus.shutdown()
         raise
-    mode = "lock-step (--fast)" if fast else "real time"
-    console.print(
-        f"simulated crawler on {settings.describe()}: drives {', '.join(map(str, node_ids))} + IMU "
-        f"{prof.can.imu_node_id.value} ({prof.can.imu.kind}); profile {prof.name}, setup {setup}, scenario "
-        f"{scen.name}, {mode}, seed {seed}; identity says simulated (0x1018:04 'SIM', 0x5FFF)",
-        markup=False, soft_wrap=True)
-    for f in plant.schedule.faults:
-        console.print(f"fault: {describe(f)}", markup=False)
-    console.print("Ctrl-C to stop" if duration is None else f"stopping after {duration:g} s", markup=False)
-    _serve(plant, duration, StatusFile(status_file, plant) if status_file is not None else None)
 
 
 def _serve(plant: SimulatedPlant, duration_s: float | None, status: StatusFile | None = None) -> None:

@@ -9,6 +9,7 @@ from rich.table import Table
 
 from ..bus import BusSendError, TraceError, connect_network
 from ..config import load_profile
+from ..devices.od_check import default_cycle_ms, require_od_file
 from ..devices.probe import ProbeResult, probe
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, TRACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, console, guarded
@@ -40,12 +41,15 @@ def probe_command(
     all_ids: bool = typer.Option(
         False, "--all", help="Ask every node ID 1..127 (paced for the transmit queue), not only the profile's."
     ),
+    od: str | None = typer.Option(None, "--od", help="The drives' EDS/DCF: checked before the bus is opened."),
     trace: str | None = TRACE_OPTION,
 ) -> None:
     """Scan the bus; exit 0 when every profile node is present and matches, 1 otherwise, 3 without a bus."""
     if not 0.05 <= timeout <= 30:
         raise UserError(f"--timeout: expected seconds in 0.05..30, found {timeout:g}")
-    prof = load_profile(profile).doc
+    loaded = load_profile(profile)
+    prof = loaded.doc
+    require_od_file(prof, loaded.path, od, default_cycle_ms(prof))
     settings = bus_settings(interface, channel, bitrate, prof)
     try:
         network = connect_network(settings, trace)

@@ -18,6 +18,7 @@ from .trial_options import (
     CTRL_OPTION,
     FAST_OPTION,
     JSON_OPTION,
+    OD_OPTION,
     OPERATOR_OPTION,
     OUT_OPTION,
     PLANT_OPTION,
@@ -54,6 +55,7 @@ def run(
     operator: str | None = OPERATOR_OPTION,
     station: str | None = STATION_OPTION,
     realtime: bool = REALTIME_OPTION,
+    od: str | None = OD_OPTION,
     trace_format: str = typer.Option("log", "--trace-format", help="log (candump) | blf | asc: the raw CAN trace."),
 ) -> None:
     """Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots."""
@@ -72,6 +74,7 @@ def run(
         return typer.confirm(question, default=False)
 
     opts = RunOptions(
+        od_file=od,
         setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
         rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes,
         torque_nm=torque_nm, operator=operator, station=station, realtime=realtime, trace_suffix=f".{trace_format}",

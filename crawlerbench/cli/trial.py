@@ -20,6 +20,7 @@ from .trial_options import (
     CTRL_OPTION,
     FAST_OPTION,
     JSON_OPTION,
+    OD_OPTION,
     OPERATOR_OPTION,
     OUT_OPTION,
     PLANT_OPTION,
@@ -55,6 +56,7 @@ def trial(
     operator: str | None = OPERATOR_OPTION,
     station: str | None = STATION_OPTION,
     realtime: bool = REALTIME_OPTION,
+    od: str | None = OD_OPTION,
 ) -> None:
     """Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits."""
     check_setup(setup)
@@ -70,6 +72,7 @@ def trial(
         return typer.confirm(question, default=False, err=json_out)
 
     opts = RunOptions(
+        od_file=od,
         setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
         duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes, operator=operator,
         station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,

@@ -13,7 +13,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, model_validator
 
 T = TypeVar("T")
 
-SOURCE_KINDS = ("paper", "datasheet", "estimate", "calibrated", "derived", "guess", "measured", "convention")
+SOURCE_KINDS = ("paper", "datasheet", "estimate", "calibrated", "derived", "guess", "measured", "convention", "drive")
 
 
 def _check_source(text: str) -> str:

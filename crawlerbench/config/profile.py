@@ -162,6 +162,9 @@ class DriveIdentity(Strict):
     encoder_increments_per_rev: Sourced[PositiveFloat] = Field(description="0x3000:05")
     velocity_unit: Sourced[int] = Field(description="0x60A9 (rpm = 0x00B44700)")
     comm_loss_action: Sourced[int] = Field(description="0x6007")
+    od_file: str | None = Field(
+        default=None, description="the drives' EDS/DCF (relative to the profile, or absolute): checked before enabling"
+    )
 
     @model_validator(mode="after")
     def _motor_data(self) -> DriveIdentity:

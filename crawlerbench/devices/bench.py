@@ -28,6 +28,7 @@ from ..bus.settings import BusSettings
 from ..config.profile import Profile
 from ..protocol.cobid import COB_NMT, COB_SYNC
 from ..protocol.nmt import NMT_START
+from ..protocol.od_table import INTERPOLATION_PERIOD_MS
 from .cia402 import Cia402Timeout, Goal, State
 from .epos4 import DriveError, DriveMismatchError, Epos4Drive
 from .imu import Imu
@@ -77,10 +78,11 @@ class StopReport:
 def cycle_ms_for(rate_hz: float) -> int:
     """0x60C2:01 takes whole milliseconds: the loop rate must have one."""
     period_ms = 1000.0 / rate_hz
-    if not (1 <= round(period_ms) <= 255 and abs(period_ms - round(period_ms)) < 1e-9):
+    low, high = INTERPOLATION_PERIOD_MS  # 0x60C2:01 is U8 0..100 on maxon's DCF (a file given: checked too)
+    if not (low <= round(period_ms) <= high and abs(period_ms - round(period_ms)) < 1e-9):
         raise ValueError(
-            f"loop rate {rate_hz:g} Hz: expected a rate whose period is a whole number of ms in 1..255 "
-            "(0x60C2:01), e.g. 50, 100, 200, 250, 500"
+            f"loop rate {rate_hz:g} Hz: expected a rate whose period is a whole number of ms in {low}..{high} "
+            "(0x60C2:01), e.g. 10, 50, 100, 200, 250, 500"
         )
     return round(period_ms)
 

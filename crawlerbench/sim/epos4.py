@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from canopen import LocalNode
-from canopen.objectdictionary import ODVariable
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError
 
 from ..config import Profile
@@ -53,6 +53,7 @@ ABORT_NOT_MAPPABLE = 0x06040041
 ABORT_PDO_LENGTH = 0x06040042
 ABORT_INCOMPATIBLE = 0x06040043
 ABORT_VALUE_TOO_HIGH = 0x06090031
+ABORT_VALUE_TOO_LOW = 0x06090032
 ABORT_NOT_AVAILABLE_NOW = 0x08000022  # data cannot be transferred because of the device state
 
 LIVE_OBJECTS = (
@@ -125,6 +126,7 @@ class SimulatedEpos4:
         lock: threading.RLock,
         driven: bool = True,
         quick_stop_ramp_s: float = 0.02,
+        od: ObjectDictionary | None = None,
     ):
         self.profile = profile
         self.node_id = node_id
@@ -133,7 +135,7 @@ class SimulatedEpos4:
         self.network = network
         self.lock = lock
         self.gear = profile.drive.gear_internal.value * profile.drive.gear_shaft.value
-        self.od = build_object_dictionary(profile, node_id)
+        self.od = od if od is not None else build_object_dictionary(profile, node_id)  # od: plant --od FILE
         self.node = LocalNode(node_id, self.od)
         self.cia = Cia402(quick_stop_ramp_s)
         self.nmt_state = NMT_INITIALISING
@@ -223,6 +225,10 @@ class SimulatedEpos4:
     def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """Validate and apply a write (SDO or RPDO); raising SdoAbortedError rejects it."""
         value = od.decode_raw(data)
+        if od.min is not None and value < od.min:  # the dictionary's limits (canopen only logs them)
+            raise SdoAbortedError(ABORT_VALUE_TOO_LOW)
+        if od.max is not None and value > od.max:
+            raise SdoAbortedError(ABORT_VALUE_TOO_HIGH)
         if eo.RPDO_COMM <= index <= eo.TPDO_MAP + 3:
             self._pdo = None  # stored after this callback returns: decoded again on next use
         if eo.RPDO_COMM <= index <= eo.RPDO_COMM + 3 or eo.TPDO_COMM <= index <= eo.TPDO_COMM + 3:

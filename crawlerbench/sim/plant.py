@@ -32,6 +32,7 @@ from ..config.scenario import Fault
 from ..protocol import cobid
 from .cia402 import State
 from .epos4 import DriveStatus, SimulatedEpos4
+from .epos4_od import od_from_file
 from .faults import DEFAULT_DRIVE_FAULT_CODE, DEFAULT_EMCY_CODE, FaultGate, FaultSchedule, describe
 from .imu import SimulatedImu
 from .wire import SimNetwork
@@ -116,6 +117,7 @@ class SimulatedPlant:
         physics_step_s: float = 0.01,
         quick_stop_ramp_s: float = 0.02,
         record: bool = False,
+        od_file: str | None = None,
     ):
         self.profile = profile
         self.setup = setup
@@ -142,10 +144,14 @@ class SimulatedPlant:
         self.physics = physics
         driven = set(profile.setup(setup).driven)
         self.drives: dict[int, SimulatedEpos4] = {}
+        self.od_added: list[str] = []  # objects a vendor's file lacked, taken from the built-in dictionary
         for dt in (1, 2, 3):
             node_id = profile.node_id(dt)
+            od = None
+            if od_file is not None:  # the drives' dictionary from a vendor's EDS/DCF (plant --od)
+                od, self.od_added = od_from_file(od_file, profile, node_id)
             drive = SimulatedEpos4(profile, node_id, dt, self.network, self.lock, driven=dt in driven,
-                                   quick_stop_ramp_s=quick_stop_ramp_s)
+                                   quick_stop_ramp_s=quick_stop_ramp_s, od=od)
             drive.on_period_change.append(self._set_period)
             drive.on_state_change = self._check_epoch
             self.drives[node_id] = drive

@@ -30,6 +30,7 @@ from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..devices.bench import Bench, BringUpError, cycle_ms_for
 from ..devices.epos4 import DriveError
+from ..devices.od_check import require_od_file
 from ..protocol import objects as od
 from ..protocol.busload import MAX_LOAD, bus_load, max_rate_hz
 from ..runtime.live import LiveState, LiveView
@@ -86,6 +87,7 @@ class RunOptions:
     sim_record: bool = False
     say: Callable[[str], None] = print
     steps: object | None = None  # trial.steps.StepRunner: operator steps before / after (None: none asked)
+    od_file: str | None = None  # --od: the drives' EDS/DCF (else the profile's can.drive.od_file)
 
 
 @dataclass
@@ -158,9 +160,10 @@ def run_trial(opts: RunOptions) -> TrialResult:
         raise TrialError(f"--ctrl: expected one of {', '.join(CONTROLLER_NAMES)}, found {opts.ctrl!r}")
     rate_hz = float(opts.rate_hz if opts.rate_hz is not None else profile.controllers.rate_hz.value)
     try:
-        cycle_ms_for(rate_hz)
+        cycle_ms = cycle_ms_for(rate_hz)
     except ValueError as exc:
         raise TrialError(f"--rate: {exc}") from None
+    require_od_file(profile, prof_l.path, opts.od_file, cycle_ms)  # ConfigError: one line per mismatch
     bitrate = (opts.bus.bitrate if opts.bus and opts.bus.bitrate else None) or profile.can.bitrate.value
     load = bus_load(rate_hz, bitrate, profile.sensors.imu_rate_hz.value)
     if load > MAX_LOAD:

@@ -179,13 +179,15 @@ def test_torque_saturates_at_2000_permille_and_current_limit(bench, profile):
     assert node.sdo[eo.TORQUE_ACTUAL].raw == 500
     gear = profile.drive.gear_internal.value * profile.drive.gear_shaft.value
     assert drive.applied_torque_nm == pytest.approx(0.5 * 0.085 * gear)
-    node.sdo[eo.TARGET_TORQUE].raw = 3000
+    with pytest.raises(SdoAbortedError):
+        node.sdo[eo.TARGET_TORQUE].raw = 3000  # outside 0x6071's -2000..2000 (maxon's DCF): refused
+    node.sdo[eo.TARGET_TORQUE].raw = 2000
     assert drive.applied_torque_permille == pytest.approx(drive.permille_limit())
     assert drive.permille_limit() <= 2000
     kt, rated = profile.can.drive.torque_constant_unm_per_a.value, profile.can.drive.motor_rated_torque_unm.value
     node.sdo[eo.MOTOR_DATA][2].raw = 3000  # 3 A * 34 mNm/A = 102 mNm: 1200 per mille, under the 2000 limit
     assert drive.applied_torque_permille == pytest.approx(1000 * 3000 * kt / 1000 / rated)
-    node.sdo[eo.TARGET_TORQUE].raw = -3000
+    node.sdo[eo.TARGET_TORQUE].raw = -2000
     assert drive.applied_torque_permille == pytest.approx(-1000 * 3000 * kt / 1000 / rated)
     node.sdo[eo.CONTROLWORD].raw = 0x02  # quick stop
     assert drive.cia.state == State.QUICK_STOP_ACTIVE

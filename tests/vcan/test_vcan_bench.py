@@ -37,6 +37,7 @@ from pathlib import Path
 import can
 import pytest
 
+from crawlerbench.config import load_profile
 from crawlerbench.protocol.trace_check import TracePlan, check_trace
 
 IMPORT_TIMEOUT_S = 300.0  # five processes importing at once inside the VM, with other work on the host
@@ -172,7 +173,8 @@ class Warm:
                 self.proc.wait()
 
 
-WARM_COMMANDS = {"run-empty": "run", "plant": "plant", "probe": "probe", "run-trial": "run", "run-kill": "run"}
+WARM_COMMANDS = {"run-empty": "run", "plant": "plant", "probe": "probe", "commission": "commission",
+                 "run-trial": "run", "run-kill": "run"}
 
 
 class Pool:
@@ -335,7 +337,7 @@ def plant(pool, vcan_channel, tmp_path_factory):
 def test_probe_finds_the_plant_processes_drives_and_imu(pool, plant, vcan_channel):
     pool.settle()  # no process importing on the VM's two CPUs: the probe's identity reads wait 0.2 s at most
     w = pool["probe"]
-    w.go("probe", "-i", "socketcan", "-c", vcan_channel, "--json", "--timeout", "2")
+    w.go("probe", "-i", "socketcan", "-c", vcan_channel, "--all", "--json", "--timeout", "2")  # paced 1..127
     rc = w.wait(120)
     assert rc == 0, (w.stdout(), w.stderr(), plant.log())
     doc = json.loads(w.stdout())
@@ -344,6 +346,22 @@ def test_probe_finds_the_plant_processes_drives_and_imu(pool, plant, vcan_channe
     assert doc["complete"] and doc["missing"] == []
     assert all(n["matches"] for n in doc["nodes"] if n["node_id"] in (*NODES, IMU_NODE))
     assert (doc["bus"]["interface"], doc["bus"]["channel"]) == ("socketcan", vcan_channel)
+
+
+@pytest.mark.vcan
+@pytest.mark.timeout(450)
+def test_commission_reads_the_plant_processes_drives(pool, plant, vcan_channel, tmp_path):
+    pool.settle()
+    out = tmp_path / "commissioned.yaml"
+    w = pool["commission"]
+    w.go("commission", "-i", "socketcan", "-c", vcan_channel, "--json", "--out", str(out), "--timeout", "2")
+    rc = w.wait(180)
+    assert rc == 0, (w.stdout(), w.stderr(), plant.log())
+    doc = json.loads(w.stdout())
+    assert doc["ok"] and doc["written"] == str(out) and [n["node_id"] for n in doc["nodes"]] == list(NODES)
+    written, builtin = load_profile(out).doc.can.drive, load_profile().doc.can.drive
+    assert written.motor_rated_torque_unm.value == builtin.motor_rated_torque_unm.value
+    assert written.revision.value == doc["nodes"][0]["values"]["revision"]  # the drives' firmware, now pinned
 
 
 # ---- 3. a short real-time trial against the plant process ----------------------------------------
