@@ -21,7 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from canopen import LocalNode
-from canopen.objectdictionary import ODVariable
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError
 
 from ..config import Profile
@@ -53,6 +53,7 @@ ABORT_NOT_MAPPABLE = 0x06040041
 ABORT_PDO_LENGTH = 0x06040042
 ABORT_INCOMPATIBLE = 0x06040043
 ABORT_VALUE_TOO_HIGH = 0x06090031
+ABORT_VALUE_TOO_LOW = 0x06090032
 ABORT_NOT_AVAILABLE_NOW = 0x08000022  # data cannot be transferred because of the device state
 
 LIVE_OBJECTS = (
@@ -125,6 +126,7 @@ class SimulatedEpos4:
         lock: threading.RLock,
         driven: bool = True,
         quick_stop_ramp_s: float = 0.02,
+        od: ObjectDictionary | None = None,
     ):
         self.profile = profile
         self.node_id = node_id
@@ -133,7 +135,7 @@ class SimulatedEpos4:
         self.network = network
         self.lock = lock
         self.gear = profile.drive.gear_internal.value * profile.drive.gear_shaft.value
-        self.od = build_object_dictionary(profile, node_id)
+        self.od = od if od is not None else build_object_dictionary(profile, node_id)  # od: plant --od FILE
         self.node = LocalNode(node_id, self.od)
         self.cia = Cia402(quick_stop_ramp_s)
         self.nmt_state = NMT_INITIALISING
@@ -196,6 +198,8 @@ class SimulatedEpos4:
         self.node.data_store.setdefault(index, {})[sub] = var.encode_raw(value)
 
     def _on_read(self, index: int, subindex: int, od: ODVariable) -> int | None:
+        if index == eo.MOTOR_RATED_TORQUE:
+            return self.rated_torque_unm()
         if index == eo.STATUSWORD:
             return self.statusword
         if index == eo.MODES_DISPLAY:
@@ -221,6 +225,10 @@ class SimulatedEpos4:
     def _on_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """Validate and apply a write (SDO or RPDO); raising SdoAbortedError rejects it."""
         value = od.decode_raw(data)
+        if od.min is not None and value < od.min:  # the dictionary's limits (canopen only logs them)
+            raise SdoAbortedError(ABORT_VALUE_TOO_LOW)
+        if od.max is not None and value > od.max:
+            raise SdoAbortedError(ABORT_VALUE_TOO_HIGH)
         if eo.RPDO_COMM <= index <= eo.TPDO_MAP + 3:
             self._pdo = None  # stored after this callback returns: decoded again on next use
         if eo.RPDO_COMM <= index <= eo.RPDO_COMM + 3 or eo.TPDO_COMM <= index <= eo.TPDO_COMM + 3:
@@ -320,9 +328,13 @@ class SimulatedEpos4:
     def statusword(self) -> int:
         return self.cia.statusword(self.mode_display)
 
+    def rated_torque_unm(self) -> int:
+        """0x6076 as maxon drives hold it: 0x3001:01 mA x 0x3001:05 µNm/A / 1000, in whole µNm."""
+        return self.raw(eo.MOTOR_DATA, 1) * self.raw(eo.MOTOR_DATA, 5) // 1000
+
     def permille_limit(self) -> float:
         """Torque limit in ‰ of 0x6076: ±2000 and the output current limit times the torque constant."""
-        rated_unm = self.raw(eo.MOTOR_RATED_TORQUE)
+        rated_unm = self.rated_torque_unm()
         current_limit_unm = self.raw(eo.MOTOR_DATA, 2) * self.raw(eo.MOTOR_DATA, 5) / 1000.0
         return min(float(eo.TORQUE_LIMIT_PERMILLE), 1000.0 * current_limit_unm / rated_unm)
 
@@ -344,7 +356,7 @@ class SimulatedEpos4:
         """Torque at the wheel shaft, Nm (zero when the motor is decoupled in this setup)."""
         if not self.driven:
             return 0.0
-        return self.applied_torque_permille / 1000.0 * self.raw(eo.MOTOR_RATED_TORQUE) * 1e-6 * self.gear
+        return self.applied_torque_permille / 1000.0 * self.rated_torque_unm() * 1e-6 * self.gear
 
     @property
     def torque_actual_permille(self) -> int:
