@@ -81,7 +81,13 @@ class TraceRecorder(can.Listener):
                 self._closed = True
 
     def stop(self) -> None:
+        """Flush and close the file; a failure (full disk, file-size limit) is kept in ``error``, not raised:
+        the bench is stopping and must finish its safe stop and record."""
         with self._lock:
-            if not self._closed:
-                self._closed = True
+            if self._closed and self.error is None:
+                return
+            self._closed = True
+            try:
                 self._writer.stop()
+            except Exception as exc:
+                self.error = self.error or f"{self.path}: trace not closed after {self.frames} frames: {exc}"

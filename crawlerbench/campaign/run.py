@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import load_profile, load_scenario
-from ..trial.record import read_record, write_json_atomic
+from ..trial.record import RecordLostError, read_record, write_json_atomic
 from ..trial.runner import RunOptions, TrialResult, run_trial
 from .plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial, now_iso, plan_campaign
 from .summary import campaign_entries, rebuild_summary
@@ -224,6 +224,10 @@ def run_campaign(opts: CampaignOptions, hooks: CampaignHooks,
                 status = "interrupted"
                 message = f"{p.name}: {what}{hint}; anything it wrote is kept and re-run on --resume"
                 exit_code = 130
+                break
+            except RecordLostError as exc:  # the trial ran, its record.json could not be written (full disk)
+                t["status"] = "pending"
+                status, message, exit_code = "stopped", f"{p.name}: {exc}", exc.exit_code
                 break
             except Exception as exc:  # TrialError, BusOpenError, ConfigError: nothing moved
                 t["status"] = "pending"

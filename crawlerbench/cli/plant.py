@@ -18,6 +18,7 @@ from ..devices.occupancy import nodes_answering
 from ..sim.cia402 import State
 from ..sim.faults import describe, parse_fault_option
 from ..sim.plant import SimulatedPlant
+from ..trial.record import write_atomic
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_FAIL, UserError, check_positive, check_setup, console, guarded, is_tty
 
@@ -158,9 +159,7 @@ class StatusFile:
         doc = {"written_at": now, "pid": os.getpid(), "final": final, "t_s": s.t_s, "scenario_t_s": s.scenario_t_s,
                "syncs": s.syncs, "imu_samples": s.imu_samples, "active_faults": list(s.active_faults),
                "fast": s.fast, "drives": drives}
-        tmp = self.path.with_name(f".{self.path.name}.tmp")
-        tmp.write_text(json.dumps(doc, indent=1))
-        os.replace(tmp, self.path)
+        write_atomic(self.path, json.dumps(doc, indent=1), durable=final)  # fsynced once, at the end
 
 
 def _show(line: str, live: bool) -> None:

@@ -19,6 +19,7 @@ from .trial_options import (
     FAST_OPTION,
     JSON_OPTION,
     OPERATOR_OPTION,
+    OUT_NEW_OPTION,
     OUT_OPTION,
     PLANT_OPTION,
     PLANTS,
@@ -47,6 +48,7 @@ def run(
     fast: bool = FAST_OPTION,
     seed: int = SEED_OPTION,
     out: Path | None = OUT_OPTION,
+    out_new: bool = OUT_NEW_OPTION,
     torque_nm: float | None = typer.Option(None, "--torque-nm", help="Open-loop torque per driven wheel [Nm]."),
     json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt (CI); hardware then needs --yes."),
@@ -73,7 +75,7 @@ def run(
 
     opts = RunOptions(
         setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
-        rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes,
+        rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
         torque_nm=torque_nm, operator=operator, station=station, realtime=realtime, trace_suffix=f".{trace_format}",
         live=sys.stdout.isatty() and not json_out,
         confirm=confirm if interactive else None,

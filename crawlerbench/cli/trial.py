@@ -21,6 +21,7 @@ from .trial_options import (
     FAST_OPTION,
     JSON_OPTION,
     OPERATOR_OPTION,
+    OUT_NEW_OPTION,
     OUT_OPTION,
     PLANT_OPTION,
     PLANTS,
@@ -49,6 +50,7 @@ def trial(
     fast: bool = FAST_OPTION,
     seed: int = SEED_OPTION,
     out: Path | None = OUT_OPTION,
+    out_new: bool = OUT_NEW_OPTION,
     json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt: take the steps' defaults (CI)."),
     yes: bool = YES_OPTION,
@@ -71,7 +73,8 @@ def trial(
 
     opts = RunOptions(
         setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
-        duration_s=duration, fast=fast, seed=seed, out=out, no_input=no_input, yes=yes, operator=operator,
+        duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
+        operator=operator,
         station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,
         confirm=None if no_input else confirm, say=lambda text: ui.print(text, markup=False, highlight=False),
         steps=steps,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import typer
 
 from ..bus.open import BusOpenError
+from ..trial.record import RecordLostError
 from ..trial.runner import RunOptions, TrialError, TrialResult, run_trial
 from .common import EXIT_BUS, UserError
 
@@ -20,7 +21,10 @@ PROFILE_OPTION = typer.Option(None, "--profile", help="Profile YAML (default: bu
 PLANT_OPTION = typer.Option("auto", "--plant", help="auto (hardware if it answers, else simulated) | hw | sim.")
 FAST_OPTION = typer.Option(False, "--fast", help="Lock-step: each SYNC advances the simulated plant one period.")
 SEED_OPTION = typer.Option(0, "--seed", help="Seed of the simulated plant's noise.")
-OUT_OPTION = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>).")
+OUT_OPTION = typer.Option(None, "--out", help="Output folder (default runs/<time>-<setup>-<ctrl>-<scn>); "
+                                              "an existing folder that holds files is refused.")
+OUT_NEW_OPTION = typer.Option(False, "--out-new", help="When --out exists, write a new folder DIR-2 (-3, ...) "
+                                                      "beside it instead of refusing.")
 JSON_OPTION = typer.Option(False, "--json", help="Print the trial record as JSON on stdout.")
 YES_OPTION = typer.Option(False, "--yes", help="Confirm enabling the drives on hardware without a prompt.")
 OPERATOR_OPTION = typer.Option(None, "--operator", help="Operator name for the record.")
@@ -32,7 +36,7 @@ def start_trial(opts: RunOptions) -> TrialResult:
     """Run the trial; a refusal (bad option, bus, confirmation) becomes a one-line UserError."""
     try:
         return run_trial(opts)
-    except TrialError as exc:
+    except (TrialError, RecordLostError) as exc:
         raise UserError(str(exc), exc.exit_code) from None
     except BusOpenError as exc:
         raise UserError(str(exc), EXIT_BUS) from None

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
+from ..trial.record import write_atomic
 from .data import load
 from .html import report_html
 from .junit import junit_xml
 from .markdown import report_markdown
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def write_report(folder: Path) -> list[Path]:
@@ -23,6 +17,6 @@ def write_report(folder: Path) -> list[Path]:
     texts = {"report.html": report_html(data), "report.md": report_markdown(data), "junit.xml": junit_xml(data)}
     paths = []
     for name, text in texts.items():
-        _write_atomic(data.root / name, text)
+        write_atomic(data.root / name, text)
         paths.append(data.root / name)
     return paths

@@ -2,12 +2,15 @@
 
 The loop only copies floats into a numpy row (no allocation, no I/O); the writer thread drains the
 ring and flushes the file at least every ``flush_s`` seconds, so a killed run keeps all but its
-last second of data.
+last second of data. A write that fails (full disk, file-size limit) stops the file, never the loop:
+``error`` says why and ``bytes_written`` what the file should hold, so the record can name it.
 """
 
 from __future__ import annotations
 
 import csv
+import io
+import os
 import threading
 from pathlib import Path
 
@@ -44,10 +47,17 @@ class SignalRecorder:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._overflow = 0
-        self._file = self.path.open("w", newline="", encoding="utf-8")
-        self._csv = csv.writer(self._file)
+        self.error: str | None = None
+        self.bytes_written = 0  # what the file holds when every write succeeded
+        self._text = io.StringIO()
+        self._csv = csv.writer(self._text)
+        self._file: io.BufferedWriter | None = None
+        try:
+            self._file = self.path.open("wb")
+        except OSError as exc:
+            self.error = f"cannot open: [Errno {exc.errno}] {exc.strerror}"
         self._csv.writerow(SIGNAL_COLUMNS)
-        self._file.flush()
+        self._write_out()
         self._thread = threading.Thread(target=self._run, name="signals-writer", daemon=True)
         self._thread.start()
 
@@ -75,7 +85,21 @@ class SignalRecorder:
             self._written = end
         for r in block:
             self._csv.writerow([int(r[0]), *(f"{x:.9g}" for x in r[1:])])
-        self._file.flush()
+        self._write_out()
+
+    def _write_out(self) -> None:
+        """Hand the rows formatted so far to the file (whole rows only) and flush them to the kernel."""
+        raw = self._text.getvalue().encode("utf-8")
+        self._text.seek(0)
+        self._text.truncate()
+        if self._file is None or self.error is not None:
+            return
+        try:
+            self._file.write(raw)
+            self._file.flush()
+            self.bytes_written += len(raw)
+        except OSError as exc:  # ENOSPC, EFBIG: the file stops here; the loop goes on to its safe stop
+            self.error = f"[Errno {exc.errno}] {exc.strerror}"
 
     def _run(self) -> None:
         while not self._stop.wait(self.flush_s):
@@ -86,7 +110,14 @@ class SignalRecorder:
         self._stop.set()
         self._thread.join(timeout=5)
         self._drain()
-        self._file.close()
+        if self._file is not None:
+            try:
+                if self.error is None:
+                    os.fsync(self._file.fileno())
+                self._file.close()
+            except OSError as exc:
+                self.error = self.error or f"[Errno {exc.errno}] {exc.strerror} at close"
+            self._file = None
         return self._overflow
 
 

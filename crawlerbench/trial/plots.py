@@ -31,13 +31,17 @@ def moving_average(x: np.ndarray, n: int = MOVING_AVERAGE_SAMPLES) -> np.ndarray
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven: list[int]) -> list[Path]:
-    """Write velocity.png, slip.png and torque.png into out_dir; return their paths."""
+def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven: list[int],
+               paths: list[Path] | None = None) -> list[Path]:
+    """Write velocity.png, slip.png and torque.png into out_dir; return their paths.
+
+    Each is written whole or not at all; ``paths`` (when given) fills as each one is written, so a
+    caller knows which plots exist when a later one fails (full disk)."""
     plt = _pyplot()
     out_dir = Path(out_dir)
     t = signals["t_s"]
     ref = signals["reference_rad_s"]
-    paths: list[Path] = []
+    paths = [] if paths is None else paths
 
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.fill_between(t, 0.8 * ref, 1.2 * ref, color="0.85", label="reference ±20 %")
@@ -73,8 +77,18 @@ def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven
 
 
 def _save(fig, path: Path) -> Path:
+    """Render in memory, then one atomic write: a full disk leaves no half PNG (the error names the file)."""
+    import io
+
+    from .record import write_atomic
+
     plt = _pyplot()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
+    try:
+        write_atomic(path, buf.getvalue())
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     return path

@@ -35,11 +35,19 @@ from ..protocol.busload import MAX_LOAD, bus_load, max_rate_hz
 from ..runtime.live import LiveState, LiveView
 from ..runtime.loop import COMPLETED, INTERRUPTED, TERMINATED, LoopSettings, StopRequest, run_loop
 from ..runtime.realtime import SchedulerInfo, apply_realtime, restore_normal
-from ..runtime.signals import SignalRecorder, read_signals
+from ..runtime.signals import SignalRecorder
 from ..runtime.timing import OverrunPolicy
 from .metrics import compute_metrics
 from .plots import plot_trial
-from .record import default_run_dir, software_info, write_json_atomic
+from .record import (
+    RunDirError,
+    check_run_dir,
+    claim_run_dir,
+    default_run_dir,
+    software_info,
+    write_error_log,
+    write_outputs,
+)
 from .verdict import evaluate as evaluate_verdict
 
 PlantChoice = Literal["auto", "hw", "sim"]
@@ -67,6 +75,7 @@ class RunOptions:
     fast: bool = False
     seed: int = 0
     out: Path | None = None
+    out_new: bool = False  # --out-new: an existing --out gets a new folder DIR-N beside it
     runs_root: Path = Path("runs")
     no_input: bool = False
     yes: bool = False
@@ -172,6 +181,11 @@ def run_trial(opts: RunOptions) -> TrialResult:
         raise TrialError(f"--duration: expected a positive number of seconds, found {duration_s:g}")
     if opts.fast and opts.plant == "hw":
         raise TrialError("--fast: lock-step exists only for the simulated plant; drop --fast or use --plant sim")
+    if opts.out is not None:
+        try:
+            check_run_dir(Path(opts.out), new=opts.out_new)  # refused before anything is opened
+        except RunDirError as exc:
+            raise TrialError(str(exc), exc.exit_code) from None
     controller = make_controller(opts.ctrl, profile, opts.setup, scenario, torque_nm=opts.torque_nm)
     if opts.controller_wrapper is not None:
         controller = opts.controller_wrapper(controller)  # type: ignore[assignment]
@@ -227,9 +241,14 @@ def run_trial(opts: RunOptions) -> TrialResult:
         opts.say(f"[plant] {banner}")
 
     # 3. where the results go (created only now that the inputs are valid)
-    out_dir = Path(opts.out) if opts.out else default_run_dir(opts.runs_root, opts.setup, opts.ctrl, scenario.name)
-    created_out_dir = not out_dir.exists()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:  # created and locked: a second run on this folder is refused, never interleaved
+        claim = claim_run_dir(Path(opts.out) if opts.out else default_run_dir(
+            opts.runs_root, opts.setup, opts.ctrl, scenario.name), new=opts.out_new or not opts.out)
+    except RunDirError as exc:
+        if sim_plant is not None:
+            sim_plant.stop()
+        raise TrialError(str(exc), exc.exit_code) from None
+    out_dir, created_out_dir = claim.path, claim.created
     trace_file = out_dir / f"trace{opts.trace_suffix}"
     started_at = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     driven = tuple(d in profile.setup(opts.setup).driven for d in (1, 2, 3))
@@ -316,8 +335,10 @@ def run_trial(opts: RunOptions) -> TrialResult:
             sim_plant.stop()
         if recorder is not None:
             record["signals_lost"] = recorder.close()
-        if refused and created_out_dir:
-            shutil.rmtree(out_dir, ignore_errors=True)
+        if refused:
+            claim.release()
+            if created_out_dir:
+                shutil.rmtree(out_dir, ignore_errors=True)
 
     record["finished_at"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     if opts.steps is not None:  # after the safe stop; never raises, so the record is always written
@@ -336,27 +357,23 @@ def run_trial(opts: RunOptions) -> TrialResult:
             if report is not None else {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"]}
         )
         if outcome.traceback_text and outcome.stop_reason != INTERRUPTED:
-            (out_dir / "error.log").write_text(outcome.traceback_text)
-            record["files"]["error"] = "error.log"
+            write_error_log(record, out_dir, outcome.traceback_text)
     else:
         record.setdefault("cycles", 0)
-    signals_path = out_dir / "signals.csv"
-    record["metrics"] = None
-    if signals_path.exists():
-        sig = read_signals(signals_path)
-        if sig and sig.get("t_s") is not None and np.size(sig["t_s"]) >= 2:
-            record["metrics"] = metrics_from_signals(sig, driven)
-            if opts.plots:
-                title = f"{opts.setup} · {opts.ctrl} · {scenario.name} ({plant_kind})"
-                record["files"]["plots"] = [p.name for p in plot_trial(sig, out_dir, title,
-                                                                      profile.setup(opts.setup).driven)]
     reason = record.get("stop_reason", COMPLETED)
-    record["verdict"], record["verdict_detail"] = evaluate_verdict(record, scenario.limits, scenario.duration_s)
-    write_json_atomic(out_dir / "record.json", record)
     if exit_code == 0:
         exit_code = 0 if reason == COMPLETED else (130 if reason in (INTERRUPTED, TERMINATED) else 1)
-    if exit_code == 0 and record["verdict"] == "fail":
-        exit_code = 1
+    title = f"{opts.setup} · {opts.ctrl} · {scenario.name} ({plant_kind})"
+    wheels = profile.setup(opts.setup).driven
+    try:  # the record first, then the plots (and the record again with them): never lost to a plot
+        exit_code = write_outputs(
+            record, out_dir, recorder=recorder, trace=bench.network.trace if bench is not None else None,
+            metrics=lambda sig: metrics_from_signals(sig, driven),
+            verdict=lambda rec: evaluate_verdict(rec, scenario.limits, scenario.duration_s),
+            plots=(lambda sig, done: plot_trial(sig, out_dir, title, wheels, done)) if opts.plots else None,
+            exit_code=exit_code)
+    finally:
+        claim.release()
     return TrialResult(record=record, out_dir=out_dir, exit_code=exit_code)
 
 
