@@ -10,6 +10,7 @@ from pathlib import Path
 from ..config import load_profile, load_scenario
 from ..trial.record import RecordLostError, read_record, write_json_atomic
 from ..trial.runner import RunOptions, TrialResult, run_trial
+from .files import CampaignFile, CampaignTrial, Matrix, Session, check_inside, load_campaign_file
 from .plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial, now_iso, plan_campaign
 from .summary import campaign_entries, rebuild_summary
 
@@ -20,7 +21,10 @@ SAFETY_STOPS = ("fault", "limiter_fault", "exception", "overruns", "bring_up_fai
 
 
 def move_aside(path: Path, tag: str) -> Path:
-    """Rename a trial folder to ``<name>.<tag>-N`` (first free N): data is kept, never deleted."""
+    """Rename a trial folder to ``<name>.<tag>-N`` (first free N): data is kept, never deleted.
+    Only ever a real folder (never a symlink: renaming one would leave its target where it is)."""
+    if path.is_symlink():
+        raise CampaignError(f"{path}: is a symlink: a trial folder is set aside only when it is a folder")
     n = 1
     while (target := path.with_name(f"{path.name}.{tag}-{n}")).exists():
         n += 1
@@ -92,16 +96,15 @@ class CampaignResult:
 
 MATRIX_KEYS = ("setups", "ctrls", "scenarios", "repeat", "seed", "duration_s")
 
-
-def _matrix(opts: CampaignOptions) -> dict:
-    return {"setups": list(opts.setups), "ctrls": list(opts.ctrls), "scenarios": list(opts.scenarios),
-            "repeat": opts.repeat, "seed": opts.seed, "duration_s": opts.duration_s}
+Stop = tuple[str, str, int]  # (campaign status, message, exit code)
 
 
-def prepare(opts: CampaignOptions) -> tuple[dict, list[PlannedTrial]]:
-    """Validate and plan (fresh), or load the plan (resume); nothing is written before it is valid."""
-    out = Path(opts.out)
-    cfile = out / CAMPAIGN_FILE
+def _matrix(opts: CampaignOptions) -> Matrix:
+    return Matrix(setups=list(opts.setups), ctrls=list(opts.ctrls), scenarios=list(opts.scenarios),
+                  repeat=opts.repeat, seed=opts.seed, duration_s=opts.duration_s)
+
+
+def _check_options(opts: CampaignOptions) -> None:
     profile = load_profile(opts.profile).doc
     for s in opts.setups:
         if s not in profile.setups:
@@ -112,165 +115,197 @@ def prepare(opts: CampaignOptions) -> tuple[dict, list[PlannedTrial]]:
         raise CampaignError(f"--duration: expected a positive number of seconds, found {opts.duration_s:g}")
     if opts.fast and opts.plant == "hw":
         raise CampaignError("--fast: lock-step exists only for the simulated plant; drop --fast or use --plant sim")
+
+
+def load_for_resume(out: Path) -> CampaignFile:
+    """campaign.json of an earlier campaign, checked as untrusted input (types, version, folders inside)."""
+    if not (out / CAMPAIGN_FILE).exists() and not (out / CAMPAIGN_FILE).is_symlink():
+        raise CampaignError(f"--resume: {out / CAMPAIGN_FILE} not found: expected the folder of an earlier campaign")
+    doc = load_campaign_file(out)
+    check_inside(out, doc)
+    return doc
+
+
+def prepare(opts: CampaignOptions) -> tuple[CampaignFile, list[PlannedTrial]]:
+    """Validate and plan (fresh), or load the plan (resume); nothing is written before it is valid."""
+    out = Path(opts.out)
+    _check_options(opts)
     if opts.resume:
-        if not cfile.is_file():
-            raise CampaignError(f"--resume: {cfile} not found: expected the folder of an earlier campaign")
-        doc = read_record(cfile)
-        if doc.get("kind") != "crawlerbench-campaign":
-            raise CampaignError(f"{cfile}: kind: expected 'crawlerbench-campaign', found {doc.get('kind')!r}")
-        plan = [PlannedTrial(**{k: t[k] for k in PlannedTrial.__dataclass_fields__}) for t in doc["trials"]]
+        doc = load_for_resume(out)
+        plan = [t.planned() for t in doc.trials]
         for spec in dict.fromkeys(p.scenario for p in plan):
             load_scenario(spec)  # still there and valid
         return doc, plan
-    if cfile.exists():
+    if (out / CAMPAIGN_FILE).exists():
         raise CampaignError(f"--out {out}: holds a campaign already: pass --resume to continue it, "
                             "or choose another folder")
     if out.exists() and any(out.iterdir()):
         raise CampaignError(f"--out {out}: exists and is not empty: choose a new folder")
     plan = plan_campaign(opts.setups, opts.ctrls, opts.scenarios, opts.repeat, opts.seed, opts.duration_s)
-    doc = {
-        "kind": "crawlerbench-campaign", "version": 1, "created_at": now_iso(), "updated_at": now_iso(),
-        "matrix": _matrix(opts), "plant": opts.plant, "fast": opts.fast, "profile": opts.profile,
-        "status": "planned", "message": "", "sessions": [],
-        "trials": [{**p.as_dict(), "dir": f"{TRIALS_DIR}/{p.name}", "status": "pending", "verdict": None,
-                    "stop_reason": None, "exit_code": None, "wall_s": None, "set_aside": []} for p in plan],
-        "summary": None,
-    }
+    doc = CampaignFile(
+        created_at=now_iso(), updated_at=now_iso(), matrix=_matrix(opts), plant=opts.plant, fast=opts.fast,
+        profile=opts.profile, status="planned", message="", sessions=[],
+        trials=[CampaignTrial(**p.as_dict(), dir=f"{TRIALS_DIR}/{p.name}", status="pending") for p in plan])
     return doc, plan
 
 
-def check_resume_matrix(doc: dict, given: dict) -> None:
+def check_resume_matrix(doc: CampaignFile, given: dict) -> None:
     """A resume with matrix options that differ from the plan is refused (it would mix campaigns)."""
-    planned = doc.get("matrix", {})
     for key in MATRIX_KEYS:
-        if key in given and given[key] is not None and given[key] != planned.get(key):
+        planned = getattr(doc.matrix, key)
+        if key in given and given[key] is not None and given[key] != planned:
             raise CampaignError(f"--resume: --{key.replace('_s', '').replace('_', '-')} {given[key]!r} differs from "
-                                f"the campaign's {planned.get(key)!r}: drop the option to resume, or use a new --out")
+                                f"the campaign's {planned!r}: drop the option to resume, or use a new --out")
 
 
 def trial_state(trial_dir: Path) -> tuple[str, dict | None]:
+    """finished | stopped-by-operator | interrupted (a folder without a record) | pending (no folder)."""
     rec_path = trial_dir / "record.json"
-    if rec_path.is_file():
-        rec = read_record(rec_path)
+    if rec_path.is_file() and not rec_path.is_symlink():
+        try:
+            rec = read_record(rec_path)
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{rec_path}: not a readable record ({exc}): move the folder away by hand, "
+                                "then resume") from None
         if rec.get("stop_reason") in RERUN_STOP_REASONS:
             return "stopped-by-operator", rec
         return "finished", rec
-    return ("interrupted", None) if trial_dir.exists() else ("pending", None)
+    return ("interrupted", None) if trial_dir.exists() or trial_dir.is_symlink() else ("pending", None)
+
+
+def _sort_trials(doc: CampaignFile, plan: list[PlannedTrial], out: Path,
+                 hooks: CampaignHooks) -> tuple[list[PlannedTrial], list[str]]:
+    """(to run, already finished). Every state is read before any folder is set aside: a refusal renames nothing."""
+    states = [(p, doc.trial(p.name), *trial_state(out / doc.trial(p.name).dir)) for p in plan]
+    todo: list[PlannedTrial] = []
+    skipped: list[str] = []
+    for p, t, state, rec in states:
+        if state == "finished" and rec is not None:
+            t.status, t.verdict, t.stop_reason = "finished", rec.get("verdict"), rec.get("stop_reason")
+            skipped.append(p.name)
+            continue
+        if state in ("interrupted", "stopped-by-operator"):
+            aside = move_aside(out / t.dir, "interrupted")
+            t.set_aside.append(str(aside.relative_to(out)))
+            hooks.say(f"[campaign] {p.name}: {'killed' if state == 'interrupted' else 'stopped'} mid-trial "
+                      f"earlier; its data is kept in {aside.relative_to(out)}, running it again")
+        t.status = "pending"
+        todo.append(p)
+    return todo, skipped
+
+
+def _save(out: Path, doc: CampaignFile) -> None:
+    write_json_atomic(out / CAMPAIGN_FILE, doc)
+
+
+def _run_options(opts: CampaignOptions, hooks: CampaignHooks, p: PlannedTrial, tdir: Path) -> RunOptions:
+    return RunOptions(
+        setup=p.setup, ctrl=p.ctrl, scenario=p.scenario, profile=opts.profile, plant=opts.plant,  # type: ignore[arg-type]
+        bus=opts.bus, duration_s=opts.duration_s, fast=opts.fast, seed=p.seed, out=tdir,  # type: ignore[arg-type]
+        no_input=opts.no_input, yes=opts.yes, operator=opts.operator, station=opts.station,
+        realtime=opts.realtime, live=False, plots=opts.plots, confirm=hooks.confirm, say=hooks.say,
+        steps=hooks.steps,
+    )
+
+
+def _start_failure(p: PlannedTrial, exc: BaseException) -> Stop:
+    """Why the campaign stops when a trial raised instead of returning a record."""
+    from ..trial.steps import StepsAborted
+
+    if isinstance(exc, StepsAborted):
+        return "stopped", f"{p.name}: {exc}", 130
+    if isinstance(exc, KeyboardInterrupt | EOFError):
+        what = "end of input" if isinstance(exc, EOFError) else "interrupted"
+        hint = " (pass --no-input to take the scenarios' defaults)" if isinstance(exc, EOFError) else ""
+        return "interrupted", f"{p.name}: {what}{hint}; anything it wrote is kept and re-run on --resume", 130
+    if isinstance(exc, RecordLostError):  # the trial ran, its record.json could not be written (full disk)
+        return "stopped", f"{p.name}: {exc}", exc.exit_code
+    code = getattr(exc, "exit_code", 2)  # TrialError, BusOpenError, ConfigError: nothing moved
+    text = "; ".join(exc.problems) if hasattr(exc, "problems") else str(exc)
+    return "stopped", f"{p.name}: cannot start: {text}", code
+
+
+def _after_trial(opts: CampaignOptions, hooks: CampaignHooks, p: PlannedTrial, t: CampaignTrial, rec: dict,
+                 out: Path) -> tuple[Stop | None, bool]:
+    """(stop the campaign?, run this trial again?) after a trial that wrote its record."""
+    if rec.get("stop_reason") in RERUN_STOP_REASONS or getattr(hooks.steps, "interrupted", False):
+        return ("interrupted", f"{p.name}: stopped by the operator ({rec.get('stop_reason')}); resume with --resume",
+                130), False
+    why = needs_operator(rec)
+    if not why:
+        return None, False
+    if opts.no_input or hooks.decide is None:
+        return ("stopped", f"{p.name}: {why}; inspect the crawler, then resume", 1), False
+    choice = hooks.decide(why, p)
+    if choice not in ("retry", "continue"):
+        return ("stopped", f"{p.name}: {why}; stopped by the operator", 1), False
+    if choice == "retry":
+        aside = move_aside(out / t.dir, "failed")
+        t.set_aside.append(str(aside.relative_to(out)))
+    hooks.steps.forget_mechanical_state()  # type: ignore[attr-defined]
+    return None, choice == "retry"
+
+
+def _run_one(opts: CampaignOptions, hooks: CampaignHooks, run_fn: Callable[[RunOptions], TrialResult],
+             doc: CampaignFile, p: PlannedTrial, number: tuple[int, int]) -> tuple[Stop | None, bool]:
+    """One trial: mark it running, run it, store how it went; (stop?, retry?) as ``_after_trial``."""
+    out = Path(opts.out)
+    t = doc.trial(p.name)
+    hooks.steps.trial_name = p.name  # type: ignore[attr-defined]
+    hooks.trial_started(p, *number)
+    t.status, t.started_at = "running", now_iso()
+    _save(out, doc)
+    t0 = time.monotonic()
+    try:
+        result = run_fn(_run_options(opts, hooks, p, out / t.dir))
+    except (KeyboardInterrupt, EOFError, Exception) as exc:
+        t.status = "pending"
+        return _start_failure(p, exc), False
+    wall = time.monotonic() - t0
+    rec = result.record
+    t.status, t.verdict, t.stop_reason = "finished", rec.get("verdict"), rec.get("stop_reason")
+    t.exit_code, t.wall_s, t.finished_at = result.exit_code, round(wall, 3), now_iso()
+    _save(out, doc)
+    hooks.trial_finished(p, rec, wall)
+    return _after_trial(opts, hooks, p, t, rec, out)
+
+
+def _run_all(opts: CampaignOptions, hooks: CampaignHooks, run_fn: Callable[[RunOptions], TrialResult],
+             doc: CampaignFile, todo: list[PlannedTrial], done_before: int) -> tuple[Stop, list[str]]:
+    """Run the trials in order until one stops the campaign; a retry runs the same trial again."""
+    ran: list[str] = []
+    i = 0
+    try:  # Ctrl-C between trials (plots, files): the trials on disk stay as they are
+        while i < len(todo):
+            stop, retry = _run_one(opts, hooks, run_fn, doc, todo[i], (done_before + len(ran) + 1, len(doc.trials)))
+            if stop is not None:
+                if doc.trial(todo[i].name).status == "finished":
+                    ran.append(todo[i].name)
+                return stop, ran
+            if not retry:
+                ran.append(todo[i].name)
+                i += 1
+    except KeyboardInterrupt:
+        return ("interrupted", "interrupted between trials; continue with --resume", 130), ran
+    return ("complete", "", 0), ran
 
 
 def run_campaign(opts: CampaignOptions, hooks: CampaignHooks,
                  run_fn: Callable[[RunOptions], TrialResult] = run_trial) -> CampaignResult:
     """Run (or resume) a campaign; returns its exit code: 0 all pass, 1 any fail/stop, 130 interrupted."""
-    from ..trial.steps import StepsAborted
-
     doc, plan = prepare(opts)
     out = Path(opts.out)
-    cfile = out / CAMPAIGN_FILE
     (out / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
-    doc["sessions"].append({"started_at": now_iso(), "resume": opts.resume, "no_input": opts.no_input})
-    by_name = {t["name"]: t for t in doc["trials"]}
-    todo: list[PlannedTrial] = []
-    skipped: list[str] = []
-    for p in plan:
-        t = by_name[p.name]
-        tdir = out / t["dir"]
-        state, rec = trial_state(tdir)
-        if state == "finished" and rec is not None:
-            t.update(status="finished", verdict=rec.get("verdict"), stop_reason=rec.get("stop_reason"))
-            skipped.append(p.name)
-            continue
-        if state in ("interrupted", "stopped-by-operator"):
-            aside = move_aside(tdir, "interrupted")
-            t.setdefault("set_aside", []).append(str(aside.relative_to(out)))
-            hooks.say(f"[campaign] {p.name}: {'killed' if state == 'interrupted' else 'stopped'} mid-trial "
-                      f"earlier; its data is kept in {aside.relative_to(out)}, running it again")
-        t["status"] = "pending"
-        todo.append(p)
-    doc["status"] = "running"
-    write_json_atomic(cfile, doc)
+    doc.sessions.append(Session(started_at=now_iso(), resume=opts.resume, no_input=opts.no_input))
+    todo, skipped = _sort_trials(doc, plan, out, hooks)
+    doc.status = "running"
+    _save(out, doc)
     if opts.resume and hasattr(hooks.steps, "forget_mechanical_state"):
         hooks.steps.forget_mechanical_state()  # nobody knows what was changed by hand meanwhile
-
-    status, message, exit_code = "complete", "", 0
-    ran: list[str] = []
-    i = 0
-    try:  # Ctrl-C between trials (plots, files): the trials on disk stay as they are
-        while i < len(todo):
-            p = todo[i]
-            t = by_name[p.name]
-            tdir = out / t["dir"]
-            hooks.steps.trial_name = p.name  # type: ignore[attr-defined]
-            hooks.trial_started(p, len(skipped) + len(ran) + 1, len(plan))
-            t.update(status="running", started_at=now_iso())
-            write_json_atomic(cfile, doc)
-            run_opts = RunOptions(
-                setup=p.setup, ctrl=p.ctrl, scenario=p.scenario, profile=opts.profile, plant=opts.plant,  # type: ignore[arg-type]
-                bus=opts.bus, duration_s=opts.duration_s, fast=opts.fast, seed=p.seed, out=tdir,  # type: ignore[arg-type]
-                no_input=opts.no_input, yes=opts.yes, operator=opts.operator, station=opts.station,
-                realtime=opts.realtime, live=False, plots=opts.plots, confirm=hooks.confirm, say=hooks.say,
-                steps=hooks.steps,
-            )
-            t0 = time.monotonic()
-            try:
-                result = run_fn(run_opts)
-            except StepsAborted as exc:
-                t["status"] = "pending"
-                status, message, exit_code = "stopped", f"{p.name}: {exc}", 130
-                break
-            except (KeyboardInterrupt, EOFError) as exc:
-                t["status"] = "pending"
-                what = "end of input" if isinstance(exc, EOFError) else "interrupted"
-                hint = " (pass --no-input to take the scenarios' defaults)" if isinstance(exc, EOFError) else ""
-                status = "interrupted"
-                message = f"{p.name}: {what}{hint}; anything it wrote is kept and re-run on --resume"
-                exit_code = 130
-                break
-            except RecordLostError as exc:  # the trial ran, its record.json could not be written (full disk)
-                t["status"] = "pending"
-                status, message, exit_code = "stopped", f"{p.name}: {exc}", exc.exit_code
-                break
-            except Exception as exc:  # TrialError, BusOpenError, ConfigError: nothing moved
-                t["status"] = "pending"
-                code = getattr(exc, "exit_code", 2)
-                text = "; ".join(exc.problems) if hasattr(exc, "problems") else str(exc)
-                status, message, exit_code = "stopped", f"{p.name}: cannot start: {text}", code
-                break
-            wall = time.monotonic() - t0
-            rec = result.record
-            t.update(status="finished", verdict=rec.get("verdict"), stop_reason=rec.get("stop_reason"),
-                     exit_code=result.exit_code, wall_s=round(wall, 3), finished_at=now_iso())
-            ran.append(p.name)
-            write_json_atomic(cfile, doc)
-            hooks.trial_finished(p, rec, wall)
-            if rec.get("stop_reason") in RERUN_STOP_REASONS or getattr(hooks.steps, "interrupted", False):
-                status = "interrupted"
-                message = f"{p.name}: stopped by the operator ({rec.get('stop_reason')}); resume with --resume"
-                exit_code = 130
-                break
-            why = needs_operator(rec)
-            if why:
-                if opts.no_input or hooks.decide is None:
-                    status, message, exit_code = "stopped", f"{p.name}: {why}; inspect the crawler, then resume", 1
-                    break
-                choice = hooks.decide(why, p)
-                if choice == "retry":
-                    aside = move_aside(tdir, "failed")
-                    t.setdefault("set_aside", []).append(str(aside.relative_to(out)))
-                    ran.pop()
-                    hooks.steps.forget_mechanical_state()  # type: ignore[attr-defined]
-                    continue
-                if choice != "continue":
-                    status, message, exit_code = "stopped", f"{p.name}: {why}; stopped by the operator", 1
-                    break
-                hooks.steps.forget_mechanical_state()  # type: ignore[attr-defined]
-            i += 1
-    except KeyboardInterrupt:
-        status, message, exit_code = "interrupted", "interrupted between trials; continue with --resume", 130
-
-    doc["status"] = status
-    doc["message"] = message
-    doc["sessions"][-1]["finished_at"] = now_iso()
-    write_json_atomic(cfile, doc)
+    (status, message, exit_code), ran = _run_all(opts, hooks, run_fn, doc, todo, len(skipped))
+    doc.status, doc.message = status, message
+    doc.sessions[-1].finished_at = now_iso()
+    _save(out, doc)
     summary = rebuild_summary(out)
     if status == "complete":
         _, entries = campaign_entries(out)

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..trial.record import read_record, write_json_atomic
+from .files import CampaignFile, check_inside, load_campaign_file
 from .plan import CAMPAIGN_FILE, now_iso
 
 METRIC_COLUMNS = ("mean_abs_slip", "distance_rad", "iae", "meaci")  # Table 7's |λ̄|, dist, IAE, MEACI
@@ -179,20 +180,24 @@ def orderings(cells: Sequence[dict], paper: Sequence[dict] | None = None) -> lis
 
 
 def campaign_entries(campaign_dir: Path) -> tuple[dict, list[tuple[dict, dict | None]]]:
-    """campaign.json and, per planned trial, its record on disk (None when it has none yet)."""
+    """campaign.json (read through its model: untrusted) and, per planned trial, its record on disk (None
+    when it has none yet). Plain dicts, as the report reads them."""
     campaign_dir = Path(campaign_dir)
-    doc = read_record(campaign_dir / CAMPAIGN_FILE)
+    doc = load_campaign_file(campaign_dir)
+    check_inside(campaign_dir, doc)
     entries: list[tuple[dict, dict | None]] = []
-    for t in doc["trials"]:
-        rec_path = campaign_dir / t["dir"] / "record.json"
-        entries.append((t, read_record(rec_path) if rec_path.is_file() else None))
-    return doc, entries
+    for t in doc.trials:
+        rec_path = campaign_dir / t.dir / "record.json"
+        entries.append((t.model_dump(mode="json"), read_record(rec_path) if rec_path.is_file() else None))
+    return doc.model_dump(mode="json"), entries
 
 
 def rebuild_summary(campaign_dir: Path) -> dict:
     """Recompute the summary from the records on disk and store it in campaign.json."""
     doc, entries = campaign_entries(campaign_dir)
-    doc["summary"] = summarize(entries)
-    doc["updated_at"] = now_iso()
-    write_json_atomic(Path(campaign_dir) / CAMPAIGN_FILE, doc)
-    return doc["summary"]
+    model = CampaignFile.model_validate(doc)
+    summary = summarize(entries)
+    model.summary = summary  # validated into the Summary model on assignment
+    model.updated_at = now_iso()
+    write_json_atomic(Path(campaign_dir) / CAMPAIGN_FILE, model)
+    return summary

@@ -11,11 +11,20 @@ from rich.prompt import Prompt
 from rich.text import Text
 
 from ..campaign.plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial
-from ..campaign.run import CampaignHooks, CampaignOptions, check_resume_matrix, prepare, run_campaign, trial_state
+from ..campaign.run import (
+    CampaignHooks,
+    CampaignOptions,
+    CampaignResult,
+    check_resume_matrix,
+    load_for_resume,
+    prepare,
+    run_campaign,
+    trial_state,
+)
 from ..config import SETUP_NAMES, load_profile
 from ..control.factory import CONTROLLER_NAMES
 from ..report.markdown import summary_markdown
-from ..trial.record import read_record
+from ..trial.record import write_atomic
 from ..trial.steps import Prompter, StepRunner
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, check_choice, console, guarded
@@ -85,129 +94,58 @@ def campaign(
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write each trial's plots."),
 ) -> None:
     """Run the Table 7 matrix in the paper's order; writes one folder per trial, campaign.json, summary.md."""
-    setup_list = split_names(setups, SETUP_NAMES, "--setups") if setups is not None else None
-    ctrl_list = split_names(ctrls, CONTROLLER_NAMES, "--ctrls") if ctrls is not None else None
-    scenario_list = split_names(scenarios, None, "--scenarios") if scenarios is not None else None
     if plant is not None:
         check_choice(plant, PLANTS, "--plant")
     if repeat is not None and repeat < 1:
         raise UserError(f"--repeat: expected a whole number >= 1, found {repeat}")
-    cfile = out / CAMPAIGN_FILE
-    if resume and cfile.is_file():
-        # the plan is the campaign's: options that would change it are refused, the rest are taken from it
-        try:
-            doc = read_record(cfile)
-        except ValueError as exc:
-            raise UserError(f"{cfile}: not valid JSON: {exc}") from None
-        given = {"setups": setup_list, "ctrls": ctrl_list, "scenarios": scenario_list, "repeat": repeat,
-                 "seed": seed, "duration_s": duration}
-        try:
-            check_resume_matrix(doc, given)
-        except CampaignError as exc:
-            raise UserError(str(exc), exc.exit_code) from None
-        m = doc.get("matrix", {})
-        setup_list, ctrl_list, scenario_list = m["setups"], m["ctrls"], m["scenarios"]
-        repeat, seed, duration = m["repeat"], m["seed"], m["duration_s"]
-        plant = plant if plant is not None else doc.get("plant", "auto")
-        fast = fast if fast is not None else bool(doc.get("fast", False))
-        profile = profile if profile is not None else doc.get("profile")
-    setup_list = setup_list or list(DEFAULT_SETUPS)
-    ctrl_list = ctrl_list or list(DEFAULT_CTRLS)
-    scenario_list = scenario_list or list(DEFAULT_SCENARIOS)
-    repeat = repeat or 1
-    seed = seed or 0
-    plant = plant or "auto"
-    fast = bool(fast)
-    prof = load_profile(profile).doc
-    settings = bus_settings(interface, channel, bitrate, prof)
-
-    eta: dict = {"wall_per_s": None, "remaining_s": 0.0, "trial_t0": None, "done_s": 0.0, "wall": 0.0}
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                        EtaColumn(eta), console=console, transient=False)
-    task = progress.add_task("campaign", total=1)
-    live = {"on": False}
-
-    def pause() -> None:
-        if live["on"]:
-            progress.stop()
-            live["on"] = False
-
-    def resume_live() -> None:
-        if not live["on"] and console.is_terminal:
-            progress.start()
-            live["on"] = True
-
-    def say(text: str) -> None:
-        progress.console.print(text, markup=False, highlight=False, soft_wrap=True)
-
-    runner = StepRunner(no_input=no_input, prompter=None if no_input else Prompter(console), say=say,
-                        pause=pause, resume=resume_live)
-
-    def confirm(question: str) -> bool:
-        pause()
-        try:
-            return typer.confirm(question, default=False)
-        finally:
-            resume_live()
-
-    def decide(why: str, trial: PlannedTrial) -> str:
-        pause()
-        try:
-            console.print(f"\n[bold red]SAFETY STOP[/] in {trial.name}: {why}")
-            console.print("Check the crawler and the drives before going on.")
-            answer = Prompt.ask("[r]etry this trial, [c]ontinue with the next, [s]top the campaign",
-                                choices=["r", "c", "s"], console=console)
-            return {"r": "retry", "c": "continue"}.get(answer, "stop")
-        finally:
-            resume_live()
-
-    planned: dict = {}
-
-    def started(trial: PlannedTrial, n: int, total: int) -> None:
-        if not planned:
-            planned["total"] = total
-            progress.update(task, total=total, completed=n - 1)
-        eta["trial_t0"] = time.monotonic()
-        progress.console.print(f"[bold]── trial {n}/{total}: {trial.name}[/]", highlight=False, soft_wrap=True)
-        progress.update(task, description=f"[{n}/{total}] {trial.setup} · {trial.ctrl} · {trial.scenario_name}")
-        resume_live()
-
-    def finished(trial: PlannedTrial, rec: dict | None, wall_s: float) -> None:
-        eta["done_s"] += trial.duration_s
-        eta["wall"] += wall_s
-        eta["wall_per_s"] = eta["wall"] / eta["done_s"] if eta["done_s"] > 0 else None
-        eta["remaining_s"] = max(0.0, eta["remaining_s"] - trial.duration_s)
-        eta["trial_t0"] = None
-        progress.advance(task)
-        r = rec or {}
-        m = r.get("metrics") or {}
-        verdict = str(r.get("verdict", "?")).upper()
-        colour = {"PASS": "green", "FAIL": "red", "ABORTED": "yellow"}.get(verdict, "white")
-        why = (r.get("verdict_detail") or {}).get("reason", "")
-        line = (f"[{colour}]{verdict:7s}[/] {trial.name}  dist {m.get('distance_rad') or 0:.3f} rad  "
-                f"|slip| {m.get('mean_abs_slip') or 0:.3f}  IAE {m.get('iae') or 0:.4f}  ({wall_s:.1f} s)")
-        progress.console.print(line, highlight=False, soft_wrap=True)
-        if verdict != "PASS" and why:
-            progress.console.print(f"        {why}", markup=False, highlight=False, soft_wrap=True)
-
+    given = {"setups": split_names(setups, SETUP_NAMES, "--setups") if setups is not None else None,
+             "ctrls": split_names(ctrls, CONTROLLER_NAMES, "--ctrls") if ctrls is not None else None,
+             "scenarios": split_names(scenarios, None, "--scenarios") if scenarios is not None else None,
+             "repeat": repeat, "seed": seed, "duration_s": duration}
+    stored = {"plant": plant, "fast": fast, "profile": profile}
+    if resume and (out / CAMPAIGN_FILE).exists():
+        given, stored = _from_campaign(out, given, stored)
+    prof = load_profile(stored["profile"]).doc
     opts = CampaignOptions(
-        setups=setup_list, ctrls=ctrl_list, scenarios=scenario_list, out=out, repeat=repeat, resume=resume,
-        no_input=no_input, yes=yes, fast=fast, plant=plant, bus=settings, profile=profile, seed=seed,
-        duration_s=duration, realtime=realtime, plots=plots, operator=operator, station=station,
+        setups=given["setups"] or list(DEFAULT_SETUPS), ctrls=given["ctrls"] or list(DEFAULT_CTRLS),
+        scenarios=given["scenarios"] or list(DEFAULT_SCENARIOS), out=out, repeat=given["repeat"] or 1,
+        resume=resume, no_input=no_input, yes=yes, fast=bool(stored["fast"]), plant=stored["plant"] or "auto",
+        bus=bus_settings(interface, channel, bitrate, prof), profile=stored["profile"], seed=given["seed"] or 0,
+        duration_s=given["duration_s"], realtime=realtime, plots=plots, operator=operator, station=station,
     )
-    hooks = CampaignHooks(steps=runner, say=say, confirm=None if no_input else confirm,
-                          decide=None if no_input else decide, trial_started=started, trial_finished=finished)
+    screen = CampaignScreen(no_input)
     try:
         # the ETA needs the remaining scenario seconds: plan first (prepare validates, writes nothing)
         _doc, plan = prepare(opts)
-        eta["remaining_s"] = sum(p.duration_s for p in plan
-                                 if trial_state(out / TRIALS_DIR / p.name)[0] != "finished")
-        result = run_campaign(opts, hooks)
+        screen.eta["remaining_s"] = sum(p.duration_s for p in plan
+                                        if trial_state(out / TRIALS_DIR / p.name)[0] != "finished")
+        result = run_campaign(opts, screen.hooks())
     except CampaignError as exc:
         raise UserError(str(exc), exc.exit_code) from None
     finally:
-        pause()
-    (out / "summary.md").write_text(summary_markdown(result.summary), encoding="utf-8")
+        screen.pause()
+    _print_result(out, result)
+    raise typer.Exit(result.exit_code)
+
+
+def _from_campaign(out: Path, given: dict, stored: dict) -> tuple[dict, dict]:
+    """On --resume the plan is the campaign's: options that would change it are refused, the rest come from it."""
+    try:
+        doc = load_for_resume(out)
+        check_resume_matrix(doc, given)
+    except CampaignError as exc:
+        raise UserError(str(exc), exc.exit_code) from None
+    m = doc.matrix
+    given = {"setups": m.setups, "ctrls": m.ctrls, "scenarios": m.scenarios, "repeat": m.repeat, "seed": m.seed,
+             "duration_s": m.duration_s}
+    stored = {"plant": stored["plant"] if stored["plant"] is not None else doc.plant,
+              "fast": stored["fast"] if stored["fast"] is not None else doc.fast,
+              "profile": stored["profile"] if stored["profile"] is not None else doc.profile}
+    return given, stored
+
+
+def _print_result(out: Path, result: CampaignResult) -> None:
+    write_atomic(out / "summary.md", summary_markdown(result.summary))
     console.print()
     console.print(summary_markdown(result.summary, brief=True), markup=False, highlight=False, soft_wrap=True)
     skipped = f", {len(result.skipped)} already finished" if result.skipped else ""
@@ -218,7 +156,86 @@ def campaign(
     if result.status != "complete":
         console.print(f"continue with: crawlerbench campaign --resume --out {out}", markup=False)
     console.print(f"report: crawlerbench report {out}", markup=False)
-    raise typer.Exit(result.exit_code)
+
+
+class CampaignScreen:
+    """The campaign on a terminal: a Rich progress bar with ETA, prompts that pause it, a line per trial."""
+
+    def __init__(self, no_input: bool):
+        self.no_input = no_input
+        self.eta: dict = {"wall_per_s": None, "remaining_s": 0.0, "trial_t0": None, "done_s": 0.0, "wall": 0.0}
+        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), EtaColumn(self.eta), console=console, transient=False)
+        self.task = self.progress.add_task("campaign", total=1)
+        self.live = False
+        self.total: int | None = None
+
+    def hooks(self) -> CampaignHooks:
+        runner = StepRunner(no_input=self.no_input, prompter=None if self.no_input else Prompter(console),
+                            say=self.say, pause=self.pause, resume=self.resume_live)
+        return CampaignHooks(steps=runner, say=self.say, confirm=None if self.no_input else self.confirm,
+                             decide=None if self.no_input else self.decide, trial_started=self.started,
+                             trial_finished=self.finished)
+
+    def pause(self) -> None:
+        if self.live:
+            self.progress.stop()
+            self.live = False
+
+    def resume_live(self) -> None:
+        if not self.live and console.is_terminal:
+            self.progress.start()
+            self.live = True
+
+    def say(self, text: str) -> None:
+        self.progress.console.print(text, markup=False, highlight=False, soft_wrap=True)
+
+    def confirm(self, question: str) -> bool:
+        self.pause()
+        try:
+            return typer.confirm(question, default=False)
+        finally:
+            self.resume_live()
+
+    def decide(self, why: str, trial: PlannedTrial) -> str:
+        self.pause()
+        try:
+            console.print(f"\n[bold red]SAFETY STOP[/] in {trial.name}: {why}")
+            console.print("Check the crawler and the drives before going on.")
+            answer = Prompt.ask("[r]etry this trial, [c]ontinue with the next, [s]top the campaign",
+                                choices=["r", "c", "s"], console=console)
+            return {"r": "retry", "c": "continue"}.get(answer, "stop")
+        finally:
+            self.resume_live()
+
+    def started(self, trial: PlannedTrial, n: int, total: int) -> None:
+        if self.total is None:
+            self.total = total
+            self.progress.update(self.task, total=total, completed=n - 1)
+        self.eta["trial_t0"] = time.monotonic()
+        self.progress.console.print(f"[bold]── trial {n}/{total}: {trial.name}[/]", highlight=False, soft_wrap=True)
+        self.progress.update(self.task, description=f"[{n}/{total}] {trial.setup} · {trial.ctrl} · "
+                                                    f"{trial.scenario_name}")
+        self.resume_live()
+
+    def finished(self, trial: PlannedTrial, rec: dict | None, wall_s: float) -> None:
+        eta = self.eta
+        eta["done_s"] += trial.duration_s
+        eta["wall"] += wall_s
+        eta["wall_per_s"] = eta["wall"] / eta["done_s"] if eta["done_s"] > 0 else None
+        eta["remaining_s"] = max(0.0, eta["remaining_s"] - trial.duration_s)
+        eta["trial_t0"] = None
+        self.progress.advance(self.task)
+        r = rec or {}
+        m = r.get("metrics") or {}
+        verdict = str(r.get("verdict", "?")).upper()
+        colour = {"PASS": "green", "FAIL": "red", "ABORTED": "yellow"}.get(verdict, "white")
+        why = (r.get("verdict_detail") or {}).get("reason", "")
+        line = (f"[{colour}]{verdict:7s}[/] {trial.name}  dist {m.get('distance_rad') or 0:.3f} rad  "
+                f"|slip| {m.get('mean_abs_slip') or 0:.3f}  IAE {m.get('iae') or 0:.4f}  ({wall_s:.1f} s)")
+        self.progress.console.print(line, highlight=False, soft_wrap=True)
+        if verdict != "PASS" and why:
+            self.progress.console.print(f"        {why}", markup=False, highlight=False, soft_wrap=True)
 
 
 def register(app: typer.Typer) -> None:
