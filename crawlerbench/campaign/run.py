@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import load_profile, load_scenario
-from ..trial.record import RecordLostError, read_record, write_json_atomic
+from ..trial.record import RecordLostError, write_json_atomic
+from ..trial.records import RecordFileError, TrialRecord, load_record
 from ..trial.runner import RunOptions, TrialResult, run_trial
 from .files import CampaignFile, CampaignTrial, Matrix, Session, check_inside, load_campaign_file
 from .plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial, now_iso, plan_campaign
@@ -32,14 +33,15 @@ def move_aside(path: Path, tag: str) -> Path:
     return target
 
 
-def needs_operator(record: dict) -> str | None:
+def needs_operator(record: TrialRecord | dict) -> str | None:
     """Why this trial's stop needs the operator before the campaign goes on (None: it does not)."""
-    if record.get("plant") != "hardware":
+    rec = TrialRecord.of(record)
+    if rec.plant != "hardware":
         return None
-    reason = record.get("stop_reason")
-    problems = list((record.get("safe_stop") or {}).get("problems") or [])
+    reason = rec.stop_reason
+    problems = list(rec.safe_stop.problems) if rec.safe_stop else []
     if reason in SAFETY_STOPS or problems:
-        detail = record.get("stop_detail") or ""
+        detail = rec.stop_detail or ""
         text = f"safety stop on hardware: {reason}" + (f" ({detail})" if detail else "")
         if problems:
             text += f"; safe stop problems: {'; '.join(map(str, problems))}"
@@ -158,16 +160,15 @@ def check_resume_matrix(doc: CampaignFile, given: dict) -> None:
                                 f"the campaign's {planned!r}: drop the option to resume, or use a new --out")
 
 
-def trial_state(trial_dir: Path) -> tuple[str, dict | None]:
+def trial_state(trial_dir: Path) -> tuple[str, TrialRecord | None]:
     """finished | stopped-by-operator | interrupted (a folder without a record) | pending (no folder)."""
     rec_path = trial_dir / "record.json"
     if rec_path.is_file() and not rec_path.is_symlink():
         try:
-            rec = read_record(rec_path)
-        except (OSError, ValueError) as exc:
-            raise CampaignError(f"{rec_path}: not a readable record ({exc}): move the folder away by hand, "
-                                "then resume") from None
-        if rec.get("stop_reason") in RERUN_STOP_REASONS:
+            rec = load_record(rec_path)
+        except RecordFileError as exc:
+            raise CampaignError(f"{exc} (move the trial folder away by hand, then resume)") from None
+        if rec.stop_reason in RERUN_STOP_REASONS:
             return "stopped-by-operator", rec
         return "finished", rec
     return ("interrupted", None) if trial_dir.exists() or trial_dir.is_symlink() else ("pending", None)
@@ -181,7 +182,7 @@ def _sort_trials(doc: CampaignFile, plan: list[PlannedTrial], out: Path,
     skipped: list[str] = []
     for p, t, state, rec in states:
         if state == "finished" and rec is not None:
-            t.status, t.verdict, t.stop_reason = "finished", rec.get("verdict"), rec.get("stop_reason")
+            t.status, t.verdict, t.stop_reason = "finished", rec.verdict, rec.stop_reason
             skipped.append(p.name)
             continue
         if state in ("interrupted", "stopped-by-operator"):
@@ -225,11 +226,11 @@ def _start_failure(p: PlannedTrial, exc: BaseException) -> Stop:
     return "stopped", f"{p.name}: cannot start: {text}", code
 
 
-def _after_trial(opts: CampaignOptions, hooks: CampaignHooks, p: PlannedTrial, t: CampaignTrial, rec: dict,
-                 out: Path) -> tuple[Stop | None, bool]:
+def _after_trial(opts: CampaignOptions, hooks: CampaignHooks, p: PlannedTrial, t: CampaignTrial,
+                 rec: TrialRecord, out: Path) -> tuple[Stop | None, bool]:
     """(stop the campaign?, run this trial again?) after a trial that wrote its record."""
-    if rec.get("stop_reason") in RERUN_STOP_REASONS or getattr(hooks.steps, "interrupted", False):
-        return ("interrupted", f"{p.name}: stopped by the operator ({rec.get('stop_reason')}); resume with --resume",
+    if rec.stop_reason in RERUN_STOP_REASONS or getattr(hooks.steps, "interrupted", False):
+        return ("interrupted", f"{p.name}: stopped by the operator ({rec.stop_reason}); resume with --resume",
                 130), False
     why = needs_operator(rec)
     if not why:
@@ -262,11 +263,11 @@ def _run_one(opts: CampaignOptions, hooks: CampaignHooks, run_fn: Callable[[RunO
         t.status = "pending"
         return _start_failure(p, exc), False
     wall = time.monotonic() - t0
-    rec = result.record
-    t.status, t.verdict, t.stop_reason = "finished", rec.get("verdict"), rec.get("stop_reason")
+    rec = TrialRecord.of(result.record)
+    t.status, t.verdict, t.stop_reason = "finished", rec.verdict, rec.stop_reason
     t.exit_code, t.wall_s, t.finished_at = result.exit_code, round(wall, 3), now_iso()
     _save(out, doc)
-    hooks.trial_finished(p, rec, wall)
+    hooks.trial_finished(p, result.record, wall)
     return _after_trial(opts, hooks, p, t, rec, out)
 
 
@@ -309,7 +310,7 @@ def run_campaign(opts: CampaignOptions, hooks: CampaignHooks,
     summary = rebuild_summary(out)
     if status == "complete":
         _, entries = campaign_entries(out)
-        if any(rec is None or rec.get("verdict") != "pass" for _, rec in entries):
+        if any(rec is None or TrialRecord.of(rec).verdict != "pass" for _, rec in entries):
             exit_code = max(exit_code, 1)
     return CampaignResult(exit_code=exit_code, status=status, message=message, summary=summary, path=out,
                           ran=ran, skipped=skipped)

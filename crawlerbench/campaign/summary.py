@@ -7,9 +7,10 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from ..trial.record import read_record, write_json_atomic
+from ..trial.record import write_json_atomic
+from ..trial.records import RecordFileError, TrialRecord, load_record
 from .files import CampaignFile, check_inside, load_campaign_file
-from .plan import CAMPAIGN_FILE, now_iso
+from .plan import CAMPAIGN_FILE, CampaignError, now_iso
 
 METRIC_COLUMNS = ("mean_abs_slip", "distance_rad", "iae", "meaci")  # Table 7's |λ̄|, dist, IAE, MEACI
 
@@ -56,10 +57,11 @@ def summarize(entries: Sequence[tuple[dict, dict | None]]) -> dict:
             "ctrl": ctrl, "scenario": scn, "surface_case": plan["surface_case"], "setup": setup,
             "trials": [], "verdicts": [], "_m": []})
         cell["trials"].append(plan["name"])
-        cell["verdicts"].append(rec.get("verdict") if rec else "not run")
+        typed = TrialRecord.of(rec) if rec else None
+        cell["verdicts"].append(typed.verdict if typed else "not run")
         # an aborted trial's metrics cover only part of the trial: counted, but kept out of the averages
-        if rec and rec.get("metrics") and rec.get("verdict") in ("pass", "fail"):
-            cell["_m"].append(rec["metrics"])
+        if typed and typed.metrics and typed.verdict in ("pass", "fail"):
+            cell["_m"].append(typed.metrics)
     out_cells = []
     for cell in cells.values():
         ms = cell.pop("_m")
@@ -188,7 +190,11 @@ def campaign_entries(campaign_dir: Path) -> tuple[dict, list[tuple[dict, dict | 
     entries: list[tuple[dict, dict | None]] = []
     for t in doc.trials:
         rec_path = campaign_dir / t.dir / "record.json"
-        entries.append((t.model_dump(mode="json"), read_record(rec_path) if rec_path.is_file() else None))
+        try:
+            rec = load_record(rec_path).as_dict() if rec_path.is_file() else None
+        except RecordFileError as exc:
+            raise CampaignError(str(exc)) from None
+        entries.append((t.model_dump(mode="json"), rec))
     return doc.model_dump(mode="json"), entries
 
 

@@ -25,6 +25,7 @@ from ..config import SETUP_NAMES, load_profile
 from ..control.factory import CONTROLLER_NAMES
 from ..report.markdown import summary_markdown
 from ..trial.record import write_atomic
+from ..trial.records import TrialRecord
 from ..trial.steps import Prompter, StepRunner
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, check_choice, console, guarded
@@ -226,11 +227,11 @@ class CampaignScreen:
         eta["remaining_s"] = max(0.0, eta["remaining_s"] - trial.duration_s)
         eta["trial_t0"] = None
         self.progress.advance(self.task)
-        r = rec or {}
-        m = r.get("metrics") or {}
-        verdict = str(r.get("verdict", "?")).upper()
+        r = TrialRecord.of(rec) if rec else None
+        m = (r.metrics if r else None) or {}
+        verdict = r.verdict.upper() if r else "?"
         colour = {"PASS": "green", "FAIL": "red", "ABORTED": "yellow"}.get(verdict, "white")
-        why = (r.get("verdict_detail") or {}).get("reason", "")
+        why = str(r.verdict_detail.get("reason", "")) if r else ""
         line = (f"[{colour}]{verdict:7s}[/] {trial.name}  dist {m.get('distance_rad') or 0:.3f} rad  "
                 f"|slip| {m.get('mean_abs_slip') or 0:.3f}  IAE {m.get('iae') or 0:.4f}  ({wall_s:.1f} s)")
         self.progress.console.print(line, highlight=False, soft_wrap=True)

@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..campaign.plan import CAMPAIGN_FILE
+from ..campaign.plan import CAMPAIGN_FILE, CampaignError
 from ..campaign.summary import METRIC_COLUMNS, campaign_entries, summarize
 from ..trial.record import read_record
 
@@ -62,7 +62,10 @@ def load(folder: Path) -> ReportData:
             rp = root / t["dir"] / "record.json"
             if rp.is_file():
                 _read_json(rp)
-        doc, pairs = campaign_entries(root)
+        try:
+            doc, pairs = campaign_entries(root)
+        except CampaignError as exc:  # campaign.json or a record that cannot be read: one line
+            raise ReportError(str(exc)) from None
         entries = [TrialEntry(name=p["name"], plan=p, record=r, dir=root / p["dir"], set_aside=p.get("set_aside", []))
                    for p, r in pairs]
         return ReportData("campaign", root, entries, summarize(pairs), doc)

@@ -301,9 +301,23 @@ def _abort_on_file_errors(record: dict) -> None:
         detail["reason"] = f"{ABORTED_FILES}: " + "; ".join(errors)
 
 
+def _typed(record: dict) -> Any:
+    """The record through its model (trial/records.py); a mismatch is noted in it, never loses it."""
+    from pydantic import ValidationError
+
+    from .records import RECORD_VERSION, TrialRecord
+
+    record.setdefault("version", RECORD_VERSION)
+    plain = to_jsonable(record)
+    try:
+        return TrialRecord.model_validate(plain).as_dict()
+    except ValidationError as exc:
+        return {**plain, "record_model_error": str(exc).splitlines()[0]}
+
+
 def _write_record(out_dir: Path, record: dict, exit_code: int) -> None:
     try:
-        write_json_atomic(Path(out_dir) / "record.json", record)
+        write_json_atomic(Path(out_dir) / "record.json", _typed(record))
     except (OSError, ValueError, TypeError) as exc:
         safe = record.get("safe_stop") or {}
         raise RecordLostError(
@@ -335,9 +349,11 @@ def write_outputs(record: dict, out_dir: Path, *, recorder: Any, trace: Any, met
     exit code (non-zero when any file is not whole). ``metrics``/``verdict``/``plots`` are the runner's."""
     out_dir = Path(out_dir)
     written = record["files"].setdefault("written", [])
-    sig_entry = check_file(out_dir / "signals.csv", recorder.error if recorder else None, text_lines=True,
-                           expected_bytes=recorder.bytes_written if recorder and not recorder.error else None)
-    written.insert(0, sig_entry)
+    sig_entry: dict = {}
+    if recorder is not None:  # None: the trial stopped before its loop (bring-up), no signals were due
+        sig_entry = check_file(out_dir / "signals.csv", recorder.error, text_lines=True,
+                               expected_bytes=None if recorder.error else recorder.bytes_written)
+        written.insert(0, sig_entry)
     if trace is not None:
         written.insert(1, check_file(trace.path, trace.error, text_lines=trace.path.suffix.lower() == ".log"))
     sig = _read_signals(out_dir, sig_entry) if recorder is not None else None
