@@ -62,11 +62,19 @@ class TorqueLimiter:
         self.driven = np.asarray(driven, dtype=bool).reshape(3)
 
     def apply(self, torque_nm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, 3) or (3,) torques -> (limited torques, fault per row); control/kernels.limit_row."""
+        from . import kernels
+
         t = np.asarray(torque_nm, dtype=float)
-        bad = ~np.isfinite(t) & self.driven
-        out = np.where(np.isfinite(t), np.clip(t, -self.limit_nm, self.limit_nm), 0.0)
-        out = np.where(self.driven, out, 0.0)
-        return out, bad.any(axis=-1)
+        raw = np.ascontiguousarray(t.reshape(-1, 3))
+        out, fault = np.empty_like(raw), np.empty(raw.shape[0], dtype=bool)
+        kernels.limit_batch(self.limit_nm, self.drive_vector, raw, out, fault)
+        return out.reshape(t.shape), (fault.reshape(t.shape[:-1]) if t.ndim > 1 else fault[0])
+
+    @property
+    def drive_vector(self) -> np.ndarray:
+        """The driven mask as 1.0 / 0.0, the kernels' form."""
+        return self.driven.astype(float)
 
 
 def driven_mask(driven: list[int]) -> np.ndarray:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.clamping import normal_forces_n
+from ..model.clamping import clamp_vector, normal_forces_n
 from ..model.params import PlantParams
 from .slip import NominalModel
 
@@ -24,6 +24,9 @@ def nominal_model(p: PlantParams) -> NominalModel:
     def traction(slip: np.ndarray, normal_n: np.ndarray) -> np.ndarray:
         return normal_n * p.magic.mu(slip)
 
+    # ``compiled`` is the same model (clamp solve, ξ = 1 magic formula) for the controller's one-kernel
+    # path; tests/control check the two agree
+
     return NominalModel(
         wheel_radius_m=p.wheel_radius_m,
         wheel_inertia_kgm2=p.wheel_inertia_kgm2,
@@ -31,4 +34,7 @@ def nominal_model(p: PlantParams) -> NominalModel:
         contact_radius_m=p.contact_radius_m,
         normal_force_n=normal_force,
         traction_n=traction,
+        compiled=(clamp_vector(p.clamp, p.weight_in_plane_n, p.piston_scale),
+                  np.ascontiguousarray(np.stack([p.magic.b, p.magic.c, p.magic.d, p.magic.e]), dtype=float),
+                  p.rest_angle_rad),
     )

@@ -51,11 +51,29 @@ class DisturbanceObserver:
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
-        self.filtered_nm = np.zeros((batch, 3))
-        self.nominal_filtered_n = np.zeros((batch, 3))
-        self.disturbance_nm = np.zeros((batch, 3))
-        self.traction_n = np.zeros((batch, 3))
+        # filtered torque, filtered nominal force, disturbance, traction estimate (control/kernels.py)
+        self.state = np.zeros((4, batch, 3))
         self.started = np.zeros((batch, 3), dtype=bool)
+
+    @property
+    def filtered_nm(self) -> np.ndarray:
+        return self.state[0]
+
+    @property
+    def nominal_filtered_n(self) -> np.ndarray:
+        return self.state[1]
+
+    @property
+    def disturbance_nm(self) -> np.ndarray:
+        return self.state[2]
+
+    @property
+    def traction_n(self) -> np.ndarray:
+        return self.state[3]
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.time_constant_s, self.wheel_inertia_kgm2, self.wheel_radius_m,
+                         self.wheel_viscous_nms_per_rad])
 
     def update(
         self,
@@ -64,32 +82,19 @@ class DisturbanceObserver:
         nominal_force_n: np.ndarray,
         dt_s: float,
     ) -> np.ndarray:
-        """One sample -> estimated traction F̂_t (B, 3) in N.
+        """One sample -> estimated traction F̂_t (B, 3) in N (kernels.observer_elem).
 
         The estimate starts from "no disturbance" (F̂_t = F_n at the first sample): the nominal model
         is trusted until the wheel's motion says otherwise. Non-finite inputs leave that wheel's
         state (and estimate) unchanged.
         """
+        from . import kernels
+
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        tau = np.asarray(torque_nm, dtype=float)
-        w = np.asarray(wheel_speed_rad_s, dtype=float)
-        fn = np.asarray(nominal_force_n, dtype=float)
-        ok = np.isfinite(tau) & np.isfinite(w) & np.isfinite(fn)
-        tau, w, fn = np.where(ok, tau, 0.0), np.where(ok, w, 0.0), np.where(ok, fn, 0.0)
-        gain = self.wheel_inertia_kgm2 / self.time_constant_s
-        u = tau - self.wheel_viscous_nms_per_rad * w - self.wheel_radius_m * fn + gain * w
-        first = ok & ~self.started
-        prev = np.where(first, gain * w, self.filtered_nm)
-        prev_fn = np.where(first, fn, self.nominal_filtered_n)
-        alpha = dt_s / (self.time_constant_s + dt_s)
-        filtered = prev + alpha * (u - prev)
-        nominal_filtered = prev_fn + alpha * (fn - prev_fn)
-        disturbance = filtered - gain * w
-        traction = nominal_filtered + disturbance / self.wheel_radius_m
-        self.filtered_nm = np.where(ok, filtered, self.filtered_nm)
-        self.nominal_filtered_n = np.where(ok, nominal_filtered, self.nominal_filtered_n)
-        self.disturbance_nm = np.where(ok, disturbance, self.disturbance_nm)
-        self.traction_n = np.where(ok, traction, self.traction_n)
-        self.started = self.started | ok
-        return self.traction_n.copy()
+        b = self.state.shape[1]
+        tau, w, fn = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (b, 3)))
+                      for x in (torque_nm, wheel_speed_rad_s, nominal_force_n))
+        out = np.empty((b, 3))
+        kernels.observer_batch(self.vector(), self.state, self.started, tau, w, fn, float(dt_s), out)
+        return out

@@ -72,37 +72,43 @@ class Pid:
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
-        self.integral_nm = np.zeros(batch)
-        self.derivative_nm = np.zeros(batch)
-        self.prev_error = np.zeros(batch)
-        self.started = np.zeros(batch, dtype=bool)
+        self.state = np.zeros((batch, 4))  # integral, derivative, previous error, started (control/kernels.py)
+
+    @property
+    def integral_nm(self) -> np.ndarray:
+        return self.state[:, 0]
+
+    @property
+    def derivative_nm(self) -> np.ndarray:
+        return self.state[:, 1]
+
+    @property
+    def prev_error(self) -> np.ndarray:
+        return self.state[:, 2]
+
+    @property
+    def started(self) -> np.ndarray:
+        return self.state[:, 3] > 0.5
+
+    def vector(self) -> np.ndarray:
+        """Gains, filter, limit and tracking time in control/kernels.py's order."""
+        return np.array([self.kp, self.ki, self.kd, self.n_rad_s, self.limit_nm, self.tracking_time_s])
 
     def update(self, error_rad_s: np.ndarray, dt_s: float) -> np.ndarray:
-        """One sample: error (B,) in rad/s -> unsaturated torque (B,) in Nm.
+        """One sample: error (B,) in rad/s -> unsaturated torque (B,) in Nm (kernels.pid_row).
 
         Rows whose error is not finite get a NaN output (the limiter turns it into zero torque and
         a fault) and keep their state untouched, so one bad sample does not poison the integrator.
+        The first sample has no previous error: no derivative kick from the initial step.
         """
+        from . import kernels
+
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        e = np.asarray(error_rad_s, dtype=float)
-        ok = np.isfinite(e)
-        e0 = np.where(ok, e, 0.0)
-        # The first sample has no previous error: no derivative kick from the initial step.
-        prev = np.where(self.started, self.prev_error, e0)
-        derivative = (self.derivative_nm + self.kd * self.n_rad_s * (e0 - prev)) / (1.0 + self.n_rad_s * dt_s)
-        integral = self.integral_nm + self.ki * dt_s * e0
-        u = self.kp * e0 + integral + derivative
-        u_sat = np.clip(u, -self.limit_nm, self.limit_nm)
-        # Back-calculation (backward Euler in the tracking loop, so stable for any dt).
-        beta = dt_s / (self.tracking_time_s + dt_s)
-        integral = integral + beta * (u_sat - u)
-        u = self.kp * e0 + integral + derivative
-        self.integral_nm = np.where(ok, integral, self.integral_nm)
-        self.derivative_nm = np.where(ok, derivative, self.derivative_nm)
-        self.prev_error = np.where(ok, e0, self.prev_error)
-        self.started = self.started | ok
-        return np.where(ok, u, np.nan)
+        e = np.ascontiguousarray(np.asarray(error_rad_s, dtype=float).reshape(-1))
+        out = np.empty_like(e)
+        kernels.pid_batch(self.vector(), self.state, e, float(dt_s), out)
+        return out
 
 
 class PidController:
@@ -119,12 +125,17 @@ class PidController:
         self.pid.reset(batch)
 
     def update(self, m: Measurement, dt_s: float) -> ControlOutput:
-        rate = np.asarray(m.crawler_rate_rad_s, dtype=float)
+        from . import kernels
+
+        rate = np.ascontiguousarray(m.crawler_rate_rad_s, dtype=float).reshape(-1)
         b = rate.shape[0]
-        if self.pid.integral_nm.shape[0] != b:
+        if self.pid.state.shape[0] != b:
             self.pid.reset(b)
-        u = self.pid.update(self.reference_rad_s - rate, dt_s)
-        torque, fault = self.limiter.apply(np.repeat(u[:, None], 3, axis=1))
+        if not dt_s > 0:
+            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        raw, torque, fault = np.empty((b, 3)), np.empty((b, 3)), np.empty(b, dtype=bool)
+        kernels.pid_controller_batch(self.pid.vector(), self.limiter.limit_nm, self.limiter.drive_vector,
+                                     self.pid.state, rate, self.reference_rad_s, float(dt_s), raw, torque, fault)
         return ControlOutput(
             torque_nm=torque,
             slip=np.full((b, 3), np.nan),

@@ -31,7 +31,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import expit
 
 from .base import ControlOutput, Measurement, TorqueLimiter
 from .observer import DisturbanceObserver
@@ -70,28 +69,20 @@ def smooth_slip(
     under a crawler at rest reads slip → 1, not a division by zero. λ̄ is clipped to [−1, 1]
     (Eq. 12's range for wheels that do not turn backwards under the crawler).
     """
-    omega = np.asarray(wheel_speed_rad_s, dtype=float)
-    rate = np.asarray(crawler_rate_rad_s, dtype=float)
-    v = contact_radius_m * rate[:, None] * np.ones_like(omega)
-    w = wheel_radius_m * omega
-    crawler_moves = np.abs(v) >= speed_floor_m_s
-    d = np.where(crawler_moves, np.sign(v), np.where(w < 0, -1.0, 1.0))
-    d = np.where(d == 0, 1.0, d)
-    ve = np.maximum(d * v, speed_floor_m_s)
-    we = d * w
-    moving = (np.abs(v) >= speed_floor_m_s) | (np.abs(w) >= speed_floor_m_s)
-    x = we / ve
-    sigma = expit(a * (x - 1.0))
-    den = sigma * we + (1.0 - sigma) * ve
-    den = np.where(np.abs(den) < 1e-12, 1e-12, den)
-    slip = np.clip((we - ve) / den, -1.0, 1.0)
-    # dλ̄/dx = (1 − a·σ(1−σ)(x−1)²) / (σx + 1 − σ)²  (positive for a <= ~90: see the docs)
-    dslip_dx = (1.0 - a * sigma * (1.0 - sigma) * (x - 1.0) ** 2) / (sigma * x + 1.0 - sigma) ** 2
-    kappa = 1.0 / np.maximum(dslip_dx, 1e-6)
-    slip = np.where(moving, slip, 0.0)
-    return SlipState(
-        slip=slip, kappa=kappa, direction=d, contact_speed_m_s=ve, wheel_speed_m_s=we, moving=moving
-    )
+    from . import kernels
+
+    omega = np.ascontiguousarray(wheel_speed_rad_s, dtype=float).reshape(-1, 3)
+    rate = np.ascontiguousarray(crawler_rate_rad_s, dtype=float).reshape(-1)
+    q = np.empty((omega.shape[0], 6, 3))
+    kernels.smooth_slip_batch(omega, rate, float(wheel_radius_m), float(contact_radius_m), float(a),
+                              float(speed_floor_m_s), q)
+    return slip_state(q)
+
+
+def slip_state(q: np.ndarray) -> SlipState:
+    """The kernels' smooth-slip scratch (B, 6, 3) as a SlipState."""
+    return SlipState(slip=q[:, 0], kappa=q[:, 1], direction=q[:, 2], contact_speed_m_s=q[:, 3],
+                     wheel_speed_m_s=q[:, 4], moving=q[:, 5] > 0.5)
 
 
 def desired_slip(slip: np.ndarray, c_d: float) -> np.ndarray:
@@ -126,11 +117,10 @@ class Supervisor:
         self.on = np.zeros((batch, 3), dtype=bool)
 
     def update(self, slip: np.ndarray) -> np.ndarray:
-        mag = np.abs(np.asarray(slip, dtype=float))
-        known = np.isfinite(mag)
-        on = np.where(known & (mag > self.on_threshold), True, self.on)
-        on = np.where(known & (mag < self.off_threshold), False, on)
-        self.on = on & self.driven
+        from . import kernels
+
+        sl = np.ascontiguousarray(np.broadcast_to(np.asarray(slip, dtype=float), self.on.shape))
+        kernels.supervisor_batch(self.on, sl, self.on_threshold, self.off_threshold, self.driven.astype(float))
         return self.on.copy()
 
 
@@ -148,6 +138,9 @@ class NominalModel:
     contact_radius_m: float
     normal_force_n: Callable[[np.ndarray], np.ndarray]
     traction_n: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    # (clamp vector, magic-formula rows, rest angle) when the callables are the plant's own clamping
+    # model and ξ = 1 magic formula (control/nominal.py): the controller then runs as one kernel
+    compiled: tuple[np.ndarray, np.ndarray, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -212,12 +205,29 @@ class SlipController:
         self.pid.reset(batch)
         self.observer.reset(batch)
         self.supervisor.reset(batch)
-        self.last_torque_nm = np.zeros((batch, 3))
-        self.offset_nm = np.zeros((batch, 3))
-        self.traction_estimate_n = np.zeros((batch, 3))
-        self.slip_torque_nm = np.zeros((batch, 3))
-        self.rate_filtered_rad_s = np.full(batch, np.nan)
-        self.rate_offset_rad_s = np.full(batch, np.nan)
+        # last torque, hand-over offset, traction estimate, sliding torque (control/kernels.py W_*)
+        self.state = np.zeros((4, batch, 3))
+        self.rate_state = np.full((2, batch), np.nan)  # filtered crawler rate and its offset
+        self._scratch = (np.empty((batch, 6, 3)), np.empty((batch, 3)), np.empty((batch, 3)), np.empty((batch, 3)))
+
+    last_torque_nm = property(lambda self: self.state[0])
+    offset_nm = property(lambda self: self.state[1])
+    traction_estimate_n = property(lambda self: self.state[2])
+    slip_torque_nm = property(lambda self: self.state[3])
+    rate_filtered_rad_s = property(lambda self: self.rate_state[0])
+    rate_offset_rad_s = property(lambda self: self.rate_state[1])
+
+    def vector(self) -> np.ndarray:
+        """Every number the law uses, in control/kernels.py's S_* order."""
+        p, nm, lim = self.params, self.nominal, self.limiter
+        rest = nm.compiled[2] if nm.compiled is not None else 0.0
+        return np.array([
+            *self.pid.vector(), lim.limit_nm, *lim.drive_vector, p.k_per_s, p.a, p.rho_nm, p.desired_slip,
+            float(SWITCHING_NAMES.index(p.switching)), p.boundary_layer, p.transfer_time_s, p.rate_filter_time_s,
+            p.supervisor_on, p.supervisor_off, nm.wheel_radius_m, nm.wheel_inertia_kgm2,
+            nm.wheel_viscous_nms_per_rad, nm.contact_radius_m, p.observer_time_constant_s, self.speed_floor_m_s,
+            self.reference_rad_s, rest,
+        ])
 
     def _filtered_rate(self, rate: np.ndarray, wheel_speed_rad_s: np.ndarray, dt_s: float) -> np.ndarray:
         """Crawler rate for the slip estimate: the closest wheel's rim speed plus the low-passed
@@ -230,75 +240,55 @@ class SlipController:
         the slowest wheel in the driving direction (an undriven or least-loaded wheel) is the classic
         ABS reference speed; the IMU corrects its slow offset, so a slip of all wheels at once is
         still seen, about one filter time constant later. The PID keeps the raw IMU rate.
+        (kernels.filtered_rate_row.)
         """
-        tf = self.params.rate_filter_time_s
-        w = np.asarray(wheel_speed_rad_s, dtype=float) * self.nominal.wheel_radius_m / self.nominal.contact_radius_m
-        if tf <= 0:
-            return rate
-        prev_est = np.where(np.isfinite(self.rate_filtered_rad_s), self.rate_filtered_rad_s, rate)
-        d = np.where(np.nan_to_num(prev_est) < 0, -1.0, 1.0)
-        # the slowest wheel in the driving direction: continuous in time as wheels overtake each other
-        ref = d * np.min(d[:, None] * w, axis=1)
-        diff = rate - ref
-        prev_diff = np.where(np.isfinite(self.rate_offset_rad_s), self.rate_offset_rad_s, diff)
-        out_diff = prev_diff + (dt_s / (tf + dt_s)) * (diff - prev_diff)
-        ok = np.isfinite(out_diff)
-        self.rate_offset_rad_s = np.where(ok, out_diff, self.rate_offset_rad_s)
-        est = ref + out_diff
-        self.rate_filtered_rad_s = np.where(ok, est, self.rate_filtered_rad_s)
-        return np.where(ok, est, np.nan)
+        from . import kernels
+
+        r = np.ascontiguousarray(rate, dtype=float).reshape(-1)
+        ws = np.ascontiguousarray(wheel_speed_rad_s, dtype=float).reshape(-1, 3)
+        out = np.empty_like(r)
+        kernels.filtered_rate_batch(self.vector(), r, ws, float(dt_s), self.rate_state, out)
+        return out
 
     def sliding_torque(self, m: Measurement, st: SlipState, traction_n: np.ndarray) -> np.ndarray:
         """The sliding-mode torque (B, 3) for every wheel (used where the supervisor is on)."""
-        p, nm = self.params, self.nominal
-        d = st.direction
-        e = st.slip - desired_slip(st.slip, p.desired_slip)
-        switch_nm = p.rho_nm * switching(e, p.switching, p.boundary_layer)
-        omega_e = d * np.asarray(m.wheel_speed_rad_s, dtype=float)
-        tau_e = (
-            nm.wheel_radius_m * d * traction_n
-            + nm.wheel_viscous_nms_per_rad * omega_e
-            - (nm.wheel_inertia_kgm2 / nm.wheel_radius_m) * st.contact_speed_m_s * st.kappa * p.k_per_s * e
-            - switch_nm
-        )
-        return d * tau_e
+        from . import kernels
+
+        q = np.ascontiguousarray(np.stack([st.slip, st.kappa, st.direction, st.contact_speed_m_s,
+                                           st.wheel_speed_m_s, st.moving.astype(float)], axis=1))
+        omega = np.ascontiguousarray(m.wheel_speed_rad_s, dtype=float).reshape(-1, 3)
+        out = np.empty_like(omega)
+        kernels.sliding_batch(self.vector(), q, omega, np.ascontiguousarray(traction_n, dtype=float), out)
+        return out
 
     def update(self, m: Measurement, dt_s: float) -> ControlOutput:
-        rate = np.asarray(m.crawler_rate_rad_s, dtype=float)
+        """One sample for every row: one kernel with the compiled nominal model, else two around it."""
+        from . import kernels
+
+        rate = np.ascontiguousarray(m.crawler_rate_rad_s, dtype=float).reshape(-1)
         b = rate.shape[0]
         if b != self.batch:
             self.reset(b)
-        nm = self.nominal
-        u_pid = self.pid.update(self.reference_rad_s - rate, dt_s)
-        pid_torque = np.repeat(u_pid[:, None], 3, axis=1)
-
-        rate_f = self._filtered_rate(rate, m.wheel_speed_rad_s, dt_s)
-        st = smooth_slip(
-            m.wheel_speed_rad_s, rate_f, nm.wheel_radius_m, nm.contact_radius_m, self.params.a, self.speed_floor_m_s
-        )
-        normal = nm.normal_force_n(np.asarray(m.crawler_angle_rad, dtype=float))
-        nominal_force = st.direction * nm.traction_n(st.slip, normal)
-        measured = np.asarray(m.torque_nm, dtype=float)
-        applied = np.where(np.isfinite(measured), measured, self.last_torque_nm)
-        traction = self.observer.update(applied, m.wheel_speed_rad_s, nominal_force, dt_s)
-        self.traction_estimate_n = traction
-
-        was_on = self.supervisor.on.copy()
-        on = self.supervisor.update(np.where(st.moving, st.slip, 0.0))
-        slip_torque = self.sliding_torque(m, st, traction)
-        self.slip_torque_nm = slip_torque
-        source = np.where(on, slip_torque, pid_torque)
-
-        # Bumpless transfer: on a hand-over, start from the torque the wheel had.
-        decay = np.exp(-dt_s / self.params.transfer_time_s)
-        switched = on != was_on
-        offset = np.where(switched, self.last_torque_nm - source, self.offset_nm * decay)
-        self.offset_nm = np.where(np.isfinite(offset), offset, 0.0)
-        torque, fault = self.limiter.apply(source + self.offset_nm)
-        self.last_torque_nm = torque
-        return ControlOutput(
-            torque_nm=torque,
-            slip=np.where(np.isfinite(rate)[:, None], st.direction * st.slip, np.nan),
-            supervisor_on=on,
-            fault=fault,
-        )
+        if not dt_s > 0:
+            raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        ws = np.ascontiguousarray(m.wheel_speed_rad_s, dtype=float).reshape(b, 3)
+        tq = np.ascontiguousarray(np.broadcast_to(np.asarray(m.torque_nm, dtype=float), (b, 3)))
+        angle = np.ascontiguousarray(np.broadcast_to(np.asarray(m.crawler_angle_rad, dtype=float), (b,)))
+        sp, op, dt = self.vector(), self.observer.vector(), float(dt_s)
+        decay = float(np.exp(-dt_s / self.params.transfer_time_s))
+        q, normal, fn, raw = self._scratch
+        torque, slip, fault = np.empty((b, 3)), np.empty((b, 3)), np.empty(b, dtype=bool)
+        ob, ob_started, on = self.observer.state, self.observer.started, self.supervisor.on
+        if self.nominal.compiled is not None:
+            cv, mf, _rest = self.nominal.compiled
+            kernels.slip_fused_batch(sp, op, cv, mf, rate, angle, ws, tq, dt, decay, self.pid.state, self.rate_state,
+                                     q, normal, fn, ob, ob_started, on, self.state, raw, torque, slip, fault)
+        else:
+            u = np.empty(b)
+            kernels.slip_stage_a_batch(sp, rate, ws, dt, self.pid.state, self.rate_state, q, u)
+            st = slip_state(q)
+            normal_n = self.nominal.normal_force_n(angle)
+            fn = np.ascontiguousarray(st.direction * self.nominal.traction_n(st.slip, normal_n))
+            kernels.slip_stage_b_batch(sp, op, u, rate, ws, tq, dt, decay, q, fn, ob, ob_started, on, self.state, raw,
+                                       torque, slip, fault)
+        return ControlOutput(torque_nm=torque, slip=slip, supervisor_on=on.copy(), fault=fault)

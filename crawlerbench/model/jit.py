@@ -27,7 +27,11 @@ if os.environ.get("CRAWLERBENCH_NO_JIT", "") in ("", "0"):
 
 
 def kernel(fn: F) -> F:
-    """Compile ``fn`` with numba (nopython, on-disk cache, GIL released) when numba is available."""
+    """Compile ``fn`` with numba (nopython, on-disk cache, GIL released) when numba is available.
+
+    ``error_model="numpy"``: a division by zero gives inf / NaN as numpy's arrays do (and the
+    kernels then need no zero checks), not a ZeroDivisionError.
+    """
     if not JIT_ENABLED:
         return fn
-    return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)  # type: ignore[no-any-return]

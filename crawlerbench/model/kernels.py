@@ -188,31 +188,40 @@ def _row_substep(pv, mf, i, tq, xi, ov, normal, roll_n, h, grav, td, om, sc, tr,
 
 
 @kernel
+def _plant_row(pv, mf, cv, n_sub, h, limits, theta, td, om, wa, tq, xi, ov, normal, force, lam, i):  # type: ignore[no-untyped-def]
+    """Row i of plant_step; returns its worst iteration count."""
+    sc, tr = np.empty((5, 3)), np.empty((5, 3))
+    dom, t_om, om0, om_i = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    worst = 0
+    clamp_normals(cv, theta[i], normal, i)
+    roll_n = pv[P_ROLL] * (normal[i, 0] + normal[i, 1] + normal[i, 2])
+    th_i, td_i = theta[i], td[i]
+    for j in range(3):
+        om_i[j] = om[i, j]
+    for _s in range(n_sub):
+        grav = -pv[P_L1] * pv[P_WEIGHT] * math.cos(th_i + pv[P_PSI])
+        td_i, iters = _row_substep(pv, mf, i, tq, xi, ov, normal, roll_n, h, grav, td_i, om_i, sc, tr, dom,
+                                   t_om, om0, limits)
+        worst = max(worst, iters)
+        th_i = th_i + h * td_i
+        for j in range(3):
+            wa[i, j] = wa[i, j] + h * om_i[j]
+    theta[i], td[i] = th_i, td_i
+    for j in range(3):
+        om[i, j] = om_i[j]
+        force[i, j], lam[i, j] = sc[0, j], sc[3, j]
+    return worst
+
+
+@kernel
 def plant_step(pv, mf, cv, n_sub, h, limits, theta, td, om, wa, tq, xi, ov, normal, force, lam):  # type: ignore[no-untyped-def]
     """Advance every row by n_sub internal steps of h with torques tq held; returns the worst iteration count.
 
     theta, td (B,), om, wa (B, 3) are updated in place; normal, force, lam (B, 3) receive the clamp
     forces at the start and the traction and slip of the last evaluation.
     """
-    sc, tr = np.empty((5, 3)), np.empty((5, 3))
-    dom, t_om, om0, om_i = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     worst = 0
     for i in range(theta.shape[0]):
-        clamp_normals(cv, theta[i], normal, i)
-        roll_n = pv[P_ROLL] * (normal[i, 0] + normal[i, 1] + normal[i, 2])
-        th_i, td_i = theta[i], td[i]
-        for j in range(3):
-            om_i[j] = om[i, j]
-        for _s in range(n_sub):
-            grav = -pv[P_L1] * pv[P_WEIGHT] * math.cos(th_i + pv[P_PSI])
-            td_i, iters = _row_substep(pv, mf, i, tq, xi, ov, normal, roll_n, h, grav, td_i, om_i, sc, tr, dom,
-                                       t_om, om0, limits)
-            worst = max(worst, iters)
-            th_i = th_i + h * td_i
-            for j in range(3):
-                wa[i, j] = wa[i, j] + h * om_i[j]
-        theta[i], td[i] = th_i, td_i
-        for j in range(3):
-            om[i, j] = om_i[j]
-            force[i, j], lam[i, j] = sc[0, j], sc[3, j]
+        worst = max(worst, _plant_row(pv, mf, cv, n_sub, h, limits, theta, td, om, wa, tq, xi, ov, normal, force,
+                                      lam, i))
     return worst
