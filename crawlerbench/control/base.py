@@ -77,6 +77,13 @@ class TorqueLimiter:
         return self.driven.astype(float)
 
 
+def as_rows(x: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array of ``shape`` for the kernels: itself when it already is one."""
+    if type(x) is np.ndarray and x.shape == shape and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
+
+
 def driven_mask(driven: list[int]) -> np.ndarray:
     """Drivetrain numbers (1..3) to a boolean wheel mask of shape (3,)."""
     mask = np.zeros(3, dtype=bool)

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
+
 
 class DisturbanceObserver:
     """Batched per-wheel traction estimate from torque, wheel speed and the nominal traction."""
@@ -88,8 +90,6 @@ class DisturbanceObserver:
         is trusted until the wheel's motion says otherwise. Non-finite inputs leave that wheel's
         state (and estimate) unchanged.
         """
-        from . import kernels
-
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
         b = self.state.shape[1]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .base import ControlOutput, Measurement, TorqueLimiter
 
 DISCRETISATIONS: tuple[str, ...] = ("backward", "forward", "tustin")
@@ -101,8 +102,6 @@ class Pid:
         a fault) and keep their state untouched, so one bad sample does not poison the integrator.
         The first sample has no previous error: no derivative kick from the initial step.
         """
-        from . import kernels
-
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
         e = np.ascontiguousarray(np.asarray(error_rad_s, dtype=float).reshape(-1))
@@ -125,8 +124,6 @@ class PidController:
         self.pid.reset(batch)
 
     def update(self, m: Measurement, dt_s: float) -> ControlOutput:
-        from . import kernels
-
         rate = np.ascontiguousarray(m.crawler_rate_rad_s, dtype=float).reshape(-1)
         b = rate.shape[0]
         if self.pid.state.shape[0] != b:

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ControlOutput, Measurement, TorqueLimiter
+from . import kernels
+from .base import ControlOutput, Measurement, TorqueLimiter, as_rows
 from .observer import DisturbanceObserver
 from .pid import Pid
 
@@ -117,8 +118,6 @@ class Supervisor:
         self.on = np.zeros((batch, 3), dtype=bool)
 
     def update(self, slip: np.ndarray) -> np.ndarray:
-        from . import kernels
-
         sl = np.ascontiguousarray(np.broadcast_to(np.asarray(slip, dtype=float), self.on.shape))
         kernels.supervisor_batch(self.on, sl, self.on_threshold, self.off_threshold, self.driven.astype(float))
         return self.on.copy()
@@ -217,6 +216,16 @@ class SlipController:
     rate_filtered_rad_s = property(lambda self: self.rate_state[0])
     rate_offset_rad_s = property(lambda self: self.rate_state[1])
 
+    def _vectors(self) -> np.ndarray:
+        """``vector()``, rebuilt only when a parameter object or value it reads has changed."""
+        p, nm, lim, pid = self.params, self.nominal, self.limiter, self.pid
+        key = (p, nm, lim.limit_nm, self.reference_rad_s, self.speed_floor_m_s, pid.kp, pid.ki, pid.kd, pid.n_rad_s,
+               pid.limit_nm, pid.tracking_time_s)
+        cached = getattr(self, "_vector_cache", None)
+        if cached is None or cached[0] != key:
+            cached = self._vector_cache = (key, self.vector())
+        return cached[1]
+
     def vector(self) -> np.ndarray:
         """Every number the law uses, in control/kernels.py's S_* order."""
         p, nm, lim = self.params, self.nominal, self.limiter
@@ -242,8 +251,6 @@ class SlipController:
         still seen, about one filter time constant later. The PID keeps the raw IMU rate.
         (kernels.filtered_rate_row.)
         """
-        from . import kernels
-
         r = np.ascontiguousarray(rate, dtype=float).reshape(-1)
         ws = np.ascontiguousarray(wheel_speed_rad_s, dtype=float).reshape(-1, 3)
         out = np.empty_like(r)
@@ -252,8 +259,6 @@ class SlipController:
 
     def sliding_torque(self, m: Measurement, st: SlipState, traction_n: np.ndarray) -> np.ndarray:
         """The sliding-mode torque (B, 3) for every wheel (used where the supervisor is on)."""
-        from . import kernels
-
         q = np.ascontiguousarray(np.stack([st.slip, st.kappa, st.direction, st.contact_speed_m_s,
                                            st.wheel_speed_m_s, st.moving.astype(float)], axis=1))
         omega = np.ascontiguousarray(m.wheel_speed_rad_s, dtype=float).reshape(-1, 3)
@@ -263,18 +268,15 @@ class SlipController:
 
     def update(self, m: Measurement, dt_s: float) -> ControlOutput:
         """One sample for every row: one kernel with the compiled nominal model, else two around it."""
-        from . import kernels
-
-        rate = np.ascontiguousarray(m.crawler_rate_rad_s, dtype=float).reshape(-1)
+        rate = as_rows(m.crawler_rate_rad_s, (np.size(m.crawler_rate_rad_s),))
         b = rate.shape[0]
         if b != self.batch:
             self.reset(b)
         if not dt_s > 0:
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        ws = np.ascontiguousarray(m.wheel_speed_rad_s, dtype=float).reshape(b, 3)
-        tq = np.ascontiguousarray(np.broadcast_to(np.asarray(m.torque_nm, dtype=float), (b, 3)))
-        angle = np.ascontiguousarray(np.broadcast_to(np.asarray(m.crawler_angle_rad, dtype=float), (b,)))
-        sp, op, dt = self.vector(), self.observer.vector(), float(dt_s)
+        ws, tq = as_rows(m.wheel_speed_rad_s, (b, 3)), as_rows(m.torque_nm, (b, 3))
+        angle = as_rows(m.crawler_angle_rad, (b,))
+        sp, op, dt = self._vectors(), self.observer.vector(), float(dt_s)
         decay = float(np.exp(-dt_s / self.params.transfer_time_s))
         q, normal, fn, raw = self._scratch
         torque, slip, fault = np.empty((b, 3)), np.empty((b, 3)), np.empty(b, dtype=bool)

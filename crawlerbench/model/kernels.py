@@ -225,3 +225,18 @@ def plant_step(pv, mf, cv, n_sub, h, limits, theta, td, om, wa, tq, xi, ov, norm
         worst = max(worst, _plant_row(pv, mf, cv, n_sub, h, limits, theta, td, om, wa, tq, xi, ov, normal, force,
                                       lam, i))
     return worst
+
+
+@kernel
+def surface_xi(at, xi, by_angle, t_s, theta, out):  # type: ignore[no-untyped-def]
+    """ξ (B, 3) of a piecewise-constant schedule (model/surface.py) at time t_s and angles theta."""
+    k = at.shape[1]
+    for i in range(at.shape[0]):
+        key = theta[i] if by_angle[i] else t_s
+        n = 0
+        for j in range(k):
+            if at[i, j] <= key + 1e-12:
+                n += 1
+        idx = min(max(n - 1, 0), k - 1)
+        for w in range(3):
+            out[i, w] = xi[i, idx, w]

@@ -132,7 +132,7 @@ class CrawlerPlant:
                                    normal, force, lam)
         # force and slip of the last evaluation: within the Newton tolerance of the final state
         self.state = PlantState(theta, td, om, wa)
-        return PlantOutput(self.state.copy(), normal, force, lam, tq, int(worst))
+        return PlantOutput(self.state.copy(), normal, force, lam, tq.copy(), int(worst))
 
     def _packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The kernels' flat parameter vectors, rebuilt when ``params`` is replaced."""
@@ -143,8 +143,11 @@ class CrawlerPlant:
 
 
 def _rows(x: object, b: int) -> np.ndarray:
-    """A C-contiguous float (B, 3) copy of a scalar, (3,) or (B, 3) input."""
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (b, 3)), dtype=float).copy()
+    """A C-contiguous float (B, 3) view or copy of a scalar, (3,) or (B, 3) input (the kernel only reads it)."""
+    a = np.asarray(x, dtype=float)
+    if a.shape == (b, 3) and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.broadcast_to(a, (b, 3)))
 
 
 def pack_params(p: PlantParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -8,6 +8,7 @@ same seed gives the same measurements.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +71,7 @@ class SensorModel:
         if t_s + 1e-9 < self._next[channel]:
             return False
         period = 1.0 / rate_hz
-        self._next[channel] = (np.floor((t_s + 1e-9) / period) + 1.0) * period
+        self._next[channel] = (math.floor((t_s + 1e-9) / period) + 1.0) * period
         return True
 
     def _noise(self, var: float, shape: tuple[int, ...]) -> np.ndarray | float:
@@ -85,7 +86,11 @@ class SensorModel:
         wheel_angle_rad: np.ndarray,
         torque_nm: np.ndarray,
     ) -> SensorReading:
-        """Update the channels whose sample is due at t_s and return the held reading (a copy)."""
+        """Update the channels whose sample is due at t_s and return the held reading.
+
+        A due channel gets new arrays (never written into), so the returned reading stays valid as
+        the held value of the next cycles; callers must not write into it.
+        """
         s, r, b = self.spec, self.reading, self.batch
         if self._due("imu", t_s, s.imu_rate_hz):
             r.crawler_rate_rad_s = np.asarray(theta_dot_rad_s, float) + self._noise(s.imu_noise_var_rad2_s2, (b,))
@@ -96,5 +101,5 @@ class SensorModel:
             r.wheel_speed_rad_s = np.asarray(omega_rad_s, float) + (n * s.encoder_rate_hz if np.ndim(n) else 0.0)
         if self._due("tq", t_s, s.torque_rate_hz):
             r.torque_nm = np.asarray(torque_nm, float) + self._noise(s.torque_noise_var_nm2, (b, 3))
-        return SensorReading(r.crawler_rate_rad_s.copy(), r.crawler_angle_rad.copy(), r.wheel_speed_rad_s.copy(),
-                             r.wheel_angle_rad.copy(), r.torque_nm.copy())
+        return SensorReading(r.crawler_rate_rad_s, r.crawler_angle_rad, r.wheel_speed_rad_s, r.wheel_angle_rad,
+                             r.torque_nm)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.scenario import Surface
+from . import kernels
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,14 @@ class SurfaceSchedule:
                                np.repeat(self.by_angle, batch, 0))
 
     def evaluate(self, t_s: float, theta_rad: np.ndarray) -> np.ndarray:
-        """ξ (B, 3) at time t_s and crawler angles theta_rad (B,)."""
-        key = np.where(self.by_angle, np.asarray(theta_rad, dtype=float), t_s)
-        idx = np.sum(self.at <= key[:, None] + 1e-12, axis=1) - 1
-        idx = np.clip(idx, 0, self.at.shape[1] - 1)
-        return self.xi[np.arange(self.batch), idx]
+        """ξ (B, 3) at time t_s and crawler angles theta_rad (B,) (kernels.surface_xi)."""
+        out = np.empty((self.batch, 3))
+        theta = np.ascontiguousarray(np.broadcast_to(np.asarray(theta_rad, dtype=float), (self.batch,)))
+        kernels.surface_xi(self._at, self._xi, self._by_angle, float(t_s), theta, out)
+        return out
+
+    def __post_init__(self) -> None:
+        # contiguous float / bool copies for the kernel (the dataclass is frozen: set once here)
+        object.__setattr__(self, "_at", np.ascontiguousarray(self.at, dtype=float))
+        object.__setattr__(self, "_xi", np.ascontiguousarray(self.xi, dtype=float))
+        object.__setattr__(self, "_by_angle", np.ascontiguousarray(self.by_angle, dtype=np.bool_))

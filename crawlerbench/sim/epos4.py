@@ -13,6 +13,7 @@ the plant's ticker; both take the plant lock handed in, so state changes are ato
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import struct
 import threading
@@ -21,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from canopen import LocalNode
-from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.objectdictionary import INTEGER_TYPES, ObjectDictionary, ODVariable
 from canopen.sdo import SdoAbortedError
 
 from ..config import Profile
@@ -102,6 +103,10 @@ class _Tpdo:
     trans_type: int
     inhibit_s: float
     entries: tuple[tuple[int, int, int], ...]
+    # the SYNC path's precomputed encoder: one struct for the whole PDO and a value getter per mapped
+    # object (None when an object is not a plain number: then the object dictionary's bytes are used)
+    codec: struct.Struct | None = None
+    getters: tuple[Callable[[], int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -519,8 +524,8 @@ class SimulatedEpos4:
                 rpdo_maps.append(tuple(self.mapping(eo.RPDO_MAP + n)))
             tpdos = tuple(
                 _Tpdo(n, self.raw(eo.TPDO_COMM + n, 1), int(self.raw(eo.TPDO_COMM + n, 2)),
-                      self.raw(eo.TPDO_COMM + n, 3) * 100e-6, tuple(self.mapping(eo.TPDO_MAP + n)))
-                for n in range(4)
+                      self.raw(eo.TPDO_COMM + n, 3) * 100e-6, entries, *self._tpdo_codec(entries))
+                for n, entries in ((n, tuple(self.mapping(eo.TPDO_MAP + n))) for n in range(4))
             )
             cfg = self._pdo = _PdoConfig(rpdo_by_cob, tuple(rpdo_sync), tuple(rpdo_maps), tpdos)
         return cfg
@@ -560,7 +565,36 @@ class SimulatedEpos4:
             with contextlib.suppress(SdoAbortedError):  # an invalid value in a PDO: the last valid one stays
                 self.node.set_data(index, sub, chunk)
 
+    def _tpdo_codec(
+        self, entries: tuple[tuple[int, int, int], ...]
+    ) -> tuple[struct.Struct | None, tuple[Callable[[], int], ...]]:
+        """One little-endian struct for a TPDO's mapped objects and a getter per object, or (None, ())."""
+        codes, getters = ["<"], []
+        for index, sub, bits in entries:
+            try:
+                var = self._var(index, sub)
+            except KeyError:
+                return None, ()
+            st = var.STRUCT_TYPES.get(var.data_type)
+            if st is None or var.data_type not in INTEGER_TYPES or 8 * st.size != bits:
+                return None, ()
+            codes.append(st.format.lstrip("<>=!@"))
+            getters.append(functools.partial(self._read_value, index, sub, var))
+        return struct.Struct("".join(codes)), tuple(getters)
+
+    def _read_value(self, index: int, sub: int, var: ODVariable) -> int:
+        """What an SDO upload of index:sub returns, as a number (LocalNode.get_data's order)."""
+        value = self._on_read(index, sub, var)
+        if value is not None:
+            return int(value)
+        stored = self.node.data_store.get(index, {}).get(sub)
+        if stored is not None:
+            return var.decode_raw(stored)  # type: ignore[return-value]
+        return var.value if var.value is not None else var.default  # type: ignore[return-value]
+
     def _tpdo_data(self, tpdo: _Tpdo) -> bytes:
+        if tpdo.codec is not None:
+            return tpdo.codec.pack(*[get() for get in tpdo.getters])
         out = bytearray()
         for index, sub, bits in tpdo.entries:
             out += self.node.get_data(index, sub)[: bits // 8]
