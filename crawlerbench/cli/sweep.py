@@ -8,11 +8,13 @@ import time
 import typer
 from rich.table import Table
 
-from ..config import SETUP_NAMES, load_profile, load_scenario
+from ..config import SETUP_NAMES, Scenario, load_profile, load_scenario
 from ..control.factory import CONTROLLER_NAMES
 from ..control.slip import SWITCHING_NAMES
-from ..trial.sweep import SweepCriteria, default_grid, surface_limit
+from ..trial.executor import DaskMissing, run_all
+from ..trial.sweep import SweepCriteria, SweepTask, default_grid, run_task
 from .common import UserError, check_choice, check_positive, console, guarded
+from .progress import progress_bar
 
 
 def _names(value: str, choices: tuple[str, ...], option: str) -> list[str]:
@@ -40,11 +42,55 @@ def sweep(
     repeats: int = typer.Option(3, "--repeats", help="noise realisations per xi (majority decides)"),
     seed: int = typer.Option(0, "--seed", help="sensor-noise seed"),
     as_json: bool = typer.Option(False, "--json", help="print JSON instead of a table"),
+    workers: int = typer.Option(0, "--workers", help="processes, one setup + controller each (0: all cores); "
+                                "results do not depend on it"),
+    dask: str | None = typer.Option(None, "--dask", help="run on the Dask scheduler at this address "
+                                    "(tcp://host:8786) instead; needs crawlerbench[cluster]"),
 ) -> None:
     """Find the lowest surface scale xi at which each setup + controller drives at the reference
     (±20 %) without slipping (see crawlerbench/trial/sweep.py for the exact criteria)."""
     setup_list = _names(setups, SETUP_NAMES, "--setups")
     ctrl_list = _names(ctrls, CONTROLLER_NAMES, "--ctrls")
+    _check_numbers(switching, xi_min, xi_max, xi_step, duration_s, settle_s, repeats, workers)
+    prof = load_profile(profile)
+    scen = load_scenario(scenario)
+    for s in setup_list:
+        if s not in prof.doc.setups:
+            raise UserError(f"{prof.path}: setups: expected a '{s}' entry, found only {', '.join(prof.doc.setups)}")
+    crit = SweepCriteria(settle_s=settle_s)
+    xi = tuple(float(x) for x in default_grid(xi_min, xi_max, xi_step))
+    tasks = [SweepTask(prof.doc.model_dump(), s, c, scen.doc, xi, duration_s, crit, seed, switching, repeats)
+             for s in setup_list for c in ctrl_list]
+    started = time.perf_counter()
+    with progress_bar(len(tasks), "sweep", enabled=not as_json) as advance:
+        try:
+            results = run_all(run_task, tasks, workers=workers, dask_address=dask, on_done=advance)
+        except DaskMissing as exc:
+            raise UserError(str(exc)) from None
+    rows = [{
+        "setup": t.setup,
+        "ctrl": t.controller,
+        "switching": (switching or prof.doc.controllers.slip.switching) if t.controller == "slip" else None,
+        "limit_xi": r.limit_xi,
+        "paper_xi": r.paper_xi,
+        "passed_xi": [float(x) for x, ok in zip(r.xi, r.passed, strict=True) if ok],
+        "wall_time_s": round(wall, 3),
+    } for t, (r, wall) in zip(tasks, results, strict=True)]
+    wall_s = time.perf_counter() - started
+    if as_json:
+        typer.echo(json.dumps({
+            "scenario": scen.doc.name, "profile": prof.doc.name, "profile_sha256": prof.sha256,
+            "grid": {"min": xi_min, "max": xi_max, "step": xi_step}, "duration_s": duration_s,
+            "criteria": {"tolerance": crit.tolerance, "settle_s": crit.settle_s, "slip_limit": crit.slip_limit,
+                         "average_samples": crit.average_samples, "repeats": repeats},
+            "seed": seed, "results": rows, "wall_time_s": round(wall_s, 3),
+        }, indent=2))
+        return
+    _print_table(rows, scen.doc, (xi_min, xi_max, xi_step), repeats, wall_s, crit)
+
+
+def _check_numbers(switching: str | None, xi_min: float, xi_max: float, xi_step: float, duration_s: float,
+                   settle_s: float, repeats: int, workers: int) -> None:
     if switching is not None:
         check_choice(switching, SWITCHING_NAMES, "--switching")
     for v, opt in ((xi_min, "--xi-min"), (xi_max, "--xi-max"), (xi_step, "--xi-step"), (duration_s, "--duration"),
@@ -56,40 +102,14 @@ def sweep(
         raise UserError(f"--settle: expected less than --duration ({duration_s:g} s), found {settle_s:g}")
     if repeats < 1:
         raise UserError(f"--repeats: expected an integer >= 1, found {repeats}")
-    prof = load_profile(profile)
-    scen = load_scenario(scenario)
-    for s in setup_list:
-        if s not in prof.doc.setups:
-            raise UserError(f"{prof.path}: setups: expected a '{s}' entry, found only {', '.join(prof.doc.setups)}")
-    grid = default_grid(xi_min, xi_max, xi_step)
-    crit = SweepCriteria(settle_s=settle_s)
-    rows = []
-    started = time.perf_counter()
-    for s in setup_list:
-        for c in ctrl_list:
-            t0 = time.perf_counter()
-            r = surface_limit(prof.doc, s, c, scen.doc, grid, duration_s=duration_s, criteria=crit, seed=seed,
-                              switching=switching, repeats=repeats)
-            rows.append({
-                "setup": s,
-                "ctrl": c,
-                "switching": (switching or prof.doc.controllers.slip.switching) if c == "slip" else None,
-                "limit_xi": r.limit_xi,
-                "paper_xi": r.paper_xi,
-                "passed_xi": [float(x) for x, ok in zip(r.xi, r.passed, strict=True) if ok],
-                "wall_time_s": round(time.perf_counter() - t0, 3),
-            })
-    wall_s = time.perf_counter() - started
-    if as_json:
-        typer.echo(json.dumps({
-            "scenario": scen.doc.name, "profile": prof.doc.name, "profile_sha256": prof.sha256,
-            "grid": {"min": xi_min, "max": xi_max, "step": xi_step}, "duration_s": duration_s,
-            "criteria": {"tolerance": crit.tolerance, "settle_s": crit.settle_s, "slip_limit": crit.slip_limit,
-                         "average_samples": crit.average_samples, "repeats": repeats},
-            "seed": seed, "results": rows, "wall_time_s": round(wall_s, 3),
-        }, indent=2))
-        return
-    table = Table(title=f"surface limits on {scen.doc.name} (grid {xi_min:g}..{xi_max:g} step {xi_step:g}, "
+    if workers < 0:
+        raise UserError(f"--workers: expected an integer >= 0 (0: all cores), found {workers}")
+
+
+def _print_table(rows: list[dict], scen: Scenario, grid: tuple[float, float, float], repeats: int, wall_s: float,
+                 crit: SweepCriteria) -> None:
+    xi_min, xi_max, xi_step = grid
+    table = Table(title=f"surface limits on {scen.name} (grid {xi_min:g}..{xi_max:g} step {xi_step:g}, "
                         f"{repeats} noise realisations each)")
     for col in ("setup", "ctrl", "lowest xi", "paper (Table 6)"):
         table.add_column(col)
@@ -99,8 +119,8 @@ def sweep(
         paper = "-" if row["paper_xi"] is None else f"{row['paper_xi']:.2f}"
         table.add_row(str(row["setup"]), str(name), lim, paper)
     console.print(table)
-    console.print(f"({wall_s:.1f} s wall; drives = 1 s average rate within ±20 % of {scen.doc.reference_rad_s:g} "
-                  f"rad/s after {settle_s:g} s; no slipping = 1 s average true slip <= {crit.slip_limit:g})")
+    console.print(f"({wall_s:.1f} s wall; drives = 1 s average rate within ±20 % of {scen.reference_rad_s:g} "
+                  f"rad/s after {crit.settle_s:g} s; no slipping = 1 s average true slip <= {crit.slip_limit:g})")
 
 
 def register(app: typer.Typer) -> None:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..config import Profile, Scenario
-from .base import Controller, TorqueLimiter, driven_mask
+from .base import Controller, Measurement, TorqueLimiter, driven_mask
 from .open_loop import OpenLoop
 from .pid import Pid, PidController
 from .slip import SlipController, SlipLawParams
@@ -70,7 +72,23 @@ def make_controller(
     scenario: Scenario,
     torque_nm: float | None = None,
 ) -> Controller:
-    """``torque_nm`` overrides the open-loop torque of the setup (``--torque-nm``)."""
+    """``torque_nm`` overrides the open-loop torque of the setup (``--torque-nm``); the controller comes
+    back with its kernels compiled (see ``warm_up``) and in its reset state."""
+    return warm_up(_make_controller(name, profile, setup, scenario, torque_nm))
+
+
+def warm_up(ctrl: Controller) -> Controller:
+    """One throwaway update, then reset: numba compiles the kernels (or loads them from its cache) now,
+    before a control loop's clock or a bus runs, not in the first cycle."""
+    m = Measurement(0.0, np.zeros(1), np.full(1, -1.1), np.zeros((1, 3)), np.zeros((1, 3)))
+    ctrl.update(m, 0.02)
+    ctrl.reset(1)
+    return ctrl
+
+
+def _make_controller(
+    name: str, profile: Profile, setup: str, scenario: Scenario, torque_nm: float | None
+) -> Controller:
     limiter = make_limiter(profile, setup)
     if name == "open-loop":
         schedule = (

@@ -32,6 +32,14 @@ class ModelPhysics:
         )
         self.last: PlantOutput | None = None
         self._torque_nm = np.zeros((1, 3))
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the model's kernels now, before the plant joins a bus:
+        a first compile takes seconds, which inside the first SYNC would stall the bring-up."""
+        spare = CrawlerPlant(self.params, batch=1, theta0_rad=self.plant.state.theta_rad)
+        xi = self.schedule.evaluate(0.0, spare.state.theta_rad)
+        spare.step(self._torque_nm, 1e-3, xi, traction_override_n=self._traction_override(0.0))
 
     @property
     def theta_rad(self) -> float:

@@ -24,6 +24,7 @@ passing range reaching the top of the grid); ``None`` when even the top fails.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -150,6 +151,36 @@ def surface_limit(
         passed=passed,
         limit_xi=lowest_passing(grid, passed),
     )
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """One setup + controller of a sweep: the unit of work handed to a worker process or a cluster.
+
+    The profile travels as its validated data (pydantic's generic field types do not pickle) and is
+    validated again where the task runs: the same document, bit for bit.
+    """
+
+    profile_data: dict[str, object]
+    setup: str
+    controller: str
+    scenario: Scenario
+    xi_grid: tuple[float, ...]
+    duration_s: float
+    criteria: SweepCriteria
+    seed: int
+    switching: str | None
+    repeats: int
+
+
+def run_task(task: SweepTask) -> tuple[SweepResult, float]:
+    """``surface_limit`` of one task and its wall time in s (a top-level function: picklable)."""
+    t0 = time.perf_counter()
+    profile = Profile.model_validate(task.profile_data)
+    r = surface_limit(profile, task.setup, task.controller, task.scenario, np.array(task.xi_grid),
+                      duration_s=task.duration_s, criteria=task.criteria, seed=task.seed,
+                      switching=task.switching, repeats=task.repeats)
+    return r, time.perf_counter() - t0
 
 
 def default_grid(lo: float = 0.30, hi: float = 1.60, step: float = 0.01) -> np.ndarray:
