@@ -39,6 +39,8 @@ SHORT_HELP: dict[str, str] = {
     "trial": "Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits.",
     "campaign": "Run the Table 7 matrix in the paper's order; writes one folder per trial, campaign.json, summary.md.",
     "report": "Write report.html, report.md and junit.xml into FOLDER, computed from the records on disk.",
+    "calibrate": "Fit the profile's estimated parameters (within their bounds) to facts or logged runs, report each "
+                 "target before/after and each parameter's identifiability, optionally write the result.",
 }
 
 

@@ -37,5 +37,5 @@ def test_short_help_table_matches_the_commands():
     ctx = click.Context(group)
     for name in group.list_commands(ctx):
         real = group.get_command(ctx, name).get_short_help_str(limit=1000)
-        if name in app_module.SHORT_HELP:
-            assert app_module.SHORT_HELP[name] == real, name
+        assert name in app_module.SHORT_HELP, f"add {name!r} to cli/app.py SHORT_HELP (else --help imports it)"
+        assert app_module.SHORT_HELP[name] == real, name
