@@ -7,11 +7,14 @@ command registered, is built on first access (tests, ``typer.testing``).
 
 from __future__ import annotations
 
+import ast
+import functools
 import importlib
+from pathlib import Path
 from typing import Any
 
 import typer
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 from .. import __version__
 
@@ -22,26 +25,6 @@ COMMAND_MODULES: list[str] = [
     "check", "probe", "commission", "sim", "plant", "run", "sweep", "fit", "validate", "replay", "trial", "campaign",
     "report", "calibrate",
 ]
-
-
-# one-line help of each command for the top-level listing (a command not named here is imported for it)
-SHORT_HELP: dict[str, str] = {
-    "check": "Validate YAML profiles and scenarios; exit 0 when all are valid, 2 otherwise.",
-    "probe": "Scan the bus; exit 0 when every profile node is present and matches, 1 otherwise, 3 without a bus.",
-    "sim": "Run a controller on the crawler model in-process and print the Section 8 metrics.",
-    "plant": "Impersonate the crawler's drives and IMU on a CAN bus so any master can drive it.",
-    "run": "Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots.",
-    "sweep": "Find the lowest surface scale xi at which each setup + controller drives at the reference (±20 %) "
-             "without slipping (see crawlerbench/trial/sweep.py for the exact criteria).",
-    "fit": "Fit each wheel's magic formula (B, C, D, E) with uncertainty, R² and the identifiable quantities.",
-    "validate": "Compare the model's crawler rate and angle with the log under the logged torques.",
-    "replay": "Send every frame of TRACE onto the bus with its recorded relative timing.",
-    "trial": "Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits.",
-    "campaign": "Run the Table 7 matrix in the paper's order; writes one folder per trial, campaign.json, summary.md.",
-    "report": "Write report.html, report.md and junit.xml into FOLDER, computed from the records on disk.",
-    "calibrate": "Fit the profile's estimated parameters (within their bounds) to facts or logged runs, report each "
-                 "target before/after and each parameter's identifiability, optionally write the result.",
-}
 
 
 def _version(value: bool) -> None:
@@ -67,22 +50,20 @@ def _typer(names: list[str]) -> typer.Typer:
 
 
 class _LazyGroup(TyperGroup):
-    """The top-level group: lists commands from SHORT_HELP and imports a module only to run its command."""
+    """The top-level group: lists commands from their modules' source (their docstrings, read with
+    ``ast``, not imported) and imports a module only to run or show its own command."""
 
     _listing = False
 
     def list_commands(self, ctx: Any) -> list[str]:
-        names = [_command_of(m) for m in COMMAND_MODULES]
-        if all(n in SHORT_HELP for n in names):
-            return names
-        return _full_group().list_commands(ctx)  # a module not in the table: ask the real application
+        docs = _command_docs()
+        return list(docs) if docs is not None else _full_group().list_commands(ctx)
 
     def get_command(self, ctx: Any, cmd_name: str) -> Any:
-        if self._listing and cmd_name in SHORT_HELP:
-            import click
-
-            return click.Command(cmd_name, help=SHORT_HELP[cmd_name])
-        module = next((m for m in COMMAND_MODULES if _command_of(m) == cmd_name), None)
+        docs = _command_docs() or {}
+        if self._listing and cmd_name in docs:
+            return TyperCommand(cmd_name, help=docs[cmd_name][1])
+        module = docs[cmd_name][0] if cmd_name in docs else None
         cmd = typer.main.get_group(_typer([module])).get_command(ctx, cmd_name) if module else None
         return cmd if cmd is not None else _full_group().get_command(ctx, cmd_name)
 
@@ -94,10 +75,28 @@ class _LazyGroup(TyperGroup):
             self._listing = False
 
 
-def _command_of(module: str) -> str:
-    """The command a module registers by convention (cli/imu_sniff.py: imu-sniff); others are found
-    by building the whole application."""
-    return module.replace("_", "-")
+@functools.cache
+def _command_docs() -> dict[str, tuple[str, str]] | None:
+    """{command: (module, docstring)} from each module's ``register``: ``app.command("name")(function)``.
+    None when a module does not follow that pattern (then the application is built to list them)."""
+    docs: dict[str, tuple[str, str]] = {}
+    for module in COMMAND_MODULES:
+        try:
+            tree = ast.parse((Path(__file__).parent / f"{module}.py").read_text(encoding="utf-8"))
+        except (OSError, SyntaxError):
+            return None
+        funcs = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+        found = False
+        for node in ast.walk(funcs["register"]) if "register" in funcs else ():
+            inner = node.func if isinstance(node, ast.Call) else None
+            if (isinstance(inner, ast.Call) and getattr(inner.func, "attr", "") == "command" and inner.args
+                    and isinstance(inner.args[0], ast.Constant) and node.args and isinstance(node.args[0], ast.Name)
+                    and node.args[0].id in funcs):
+                docs[inner.args[0].value] = (module, ast.get_docstring(funcs[node.args[0].id]) or "")
+                found = True
+        if not found:
+            return None
+    return docs
 
 
 def _full_group() -> Any:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import click
+import typer.core
 import typer.main
 
 HEAVY = ("numpy", "numba", "pydantic", "canopen", "can", "scipy", "matplotlib", "yaml")
@@ -30,12 +31,15 @@ def test_help_imports_no_heavy_module():
     assert loaded == [], f"--help imported {loaded}"
 
 
-def test_short_help_table_matches_the_commands():
+def test_listing_read_from_source_matches_the_commands():
     from crawlerbench.cli import app as app_module
 
+    docs = app_module._command_docs()
+    assert docs is not None, "a cli module's register() is not app.command('name')(function)"
     group = typer.main.get_group(app_module.app)
     ctx = click.Context(group)
-    for name in group.list_commands(ctx):
-        real = group.get_command(ctx, name).get_short_help_str(limit=1000)
-        assert name in app_module.SHORT_HELP, f"add {name!r} to cli/app.py SHORT_HELP (else --help imports it)"
-        assert app_module.SHORT_HELP[name] == real, name
+    assert list(docs) == group.list_commands(ctx)
+    for name, (_module, doc) in docs.items():
+        real = group.get_command(ctx, name)
+        assert typer.core.TyperCommand(name, help=doc).get_short_help_str(limit=200) == \
+            real.get_short_help_str(limit=200), name
