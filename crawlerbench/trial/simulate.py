@@ -109,60 +109,19 @@ def simulate(
     batch = max(batch, scale.size)
     scale = np.broadcast_to(scale, (batch,))
     schedule = SurfaceSchedule.from_surfaces(list(surfaces) if surfaces is not None else [scenario.surface])
-    schedule = schedule.broadcast(batch)
     spec = SensorSpec.from_profile(profile.sensors)
     sensors = SensorModel(spec if noise else spec.noiseless(), batch=batch, seed=seed)
     plant = CrawlerPlant(p, batch=batch, theta0_rad=scenario.start_angle_rad)
     controller.reset(batch)
     traction_pts = [(q.at_s, q.force_n) for q in scenario.traction_schedule] if scenario.traction_schedule else None
-    a_sigmoid = profile.controllers.slip.a.value
     dt = 1.0 / rate
     n = round(duration * rate)
-    b3 = (n, batch, 3)
-    out = {k: np.zeros((n, batch)) for k in ("crawler_angle_rad", "crawler_rate_rad_s", "crawler_angle_meas_rad",
-                                              "crawler_rate_meas_rad_s")}
-    out.update({k: np.zeros(b3) for k in ("wheel_speed_rad_s", "wheel_speed_meas_rad_s", "slip", "smooth_slip",
-                                            "torque_cmd_nm", "torque_meas_nm", "normal_force_n", "traction_n", "xi")})
-    sup = np.zeros(b3, dtype=bool)
-    fault = np.zeros((n, batch), dtype=bool)
     t = np.arange(n) * dt
-    applied = np.zeros((batch, 3))
-    s = plant.state
-    normal = plant.normal_forces(s.theta_rad)
-    traction = np.zeros((batch, 3))
-    slip = np.zeros((batch, 3))
-    for k in range(n):
-        tk = float(t[k])
-        s = plant.state
-        m = sensors.measure(tk, s.theta_rad, s.theta_dot_rad_s, s.omega_rad_s, s.wheel_angle_rad, applied)
-        ctrl = controller.update(
-            Measurement(tk, m.crawler_rate_rad_s, m.crawler_angle_rad, m.wheel_speed_rad_s, m.torque_nm), dt
-        )
-        xi = schedule.evaluate(tk, s.theta_rad) * scale[:, None]
-        out["crawler_angle_rad"][k] = s.theta_rad
-        out["crawler_rate_rad_s"][k] = s.theta_dot_rad_s
-        out["crawler_angle_meas_rad"][k] = m.crawler_angle_rad
-        out["crawler_rate_meas_rad_s"][k] = m.crawler_rate_rad_s
-        out["wheel_speed_rad_s"][k] = s.omega_rad_s
-        out["wheel_speed_meas_rad_s"][k] = m.wheel_speed_rad_s
-        out["slip"][k] = slip if k else 0.0
-        out["torque_cmd_nm"][k] = ctrl.torque_nm
-        out["torque_meas_nm"][k] = m.torque_nm
-        out["normal_force_n"][k] = normal
-        out["traction_n"][k] = traction
-        out["xi"][k] = xi
-        sup[k] = ctrl.supervisor_on
-        fault[k] = ctrl.fault
-        override = None
-        if traction_pts is not None:
-            override = np.full((batch, 3), held_value(traction_pts, tk))
-        res = plant.step(ctrl.torque_nm, dt, xi, traction_override_n=override)
-        applied = res.torque_nm
-        normal, traction, slip = res.normal_force_n, res.traction_n, res.slip
+    out, sup, fault = _closed_loop(plant, sensors, controller, schedule.broadcast(batch), scale, traction_pts, t, dt)
     # slip of cycle k comes from the step that ended at t_k (0 at rest); the smooth slip, vectorised
     out["smooth_slip"] = smooth_slip(p.wheel_radius_m * out["wheel_speed_rad_s"],
-                                     p.contact_radius_m * out["crawler_rate_rad_s"][..., None], a_sigmoid,
-                                     p.slip_speed_floor_m_s)
+                                     p.contact_radius_m * out["crawler_rate_rad_s"][..., None],
+                                     profile.controllers.slip.a.value, p.slip_speed_floor_m_s)
     return SimResult(
         t_s=t,
         reference_rad_s=np.full(n, scenario.reference_rad_s),
@@ -175,3 +134,45 @@ def simulate(
               "controller": getattr(controller, "name", type(controller).__name__)},
         **out,
     )
+
+
+def _closed_loop(
+    plant: CrawlerPlant, sensors: SensorModel, controller: Controller, schedule: SurfaceSchedule, scale: np.ndarray,
+    traction_pts: list[tuple[float, float]] | None, t: np.ndarray, dt: float,
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """The cycles of ``simulate``: sample, control, record, hold the torques over dt on the plant."""
+    n, batch = t.shape[0], plant.batch
+    out = {k: np.zeros((n, batch)) for k in _SCALARS}
+    out.update({k: np.zeros((n, batch, 3)) for k in _PER_WHEEL})
+    sup, fault = np.zeros((n, batch, 3), dtype=bool), np.zeros((n, batch), dtype=bool)
+    rec_angle, rec_rate, rec_angle_m, rec_rate_m = (out[k] for k in _SCALARS)
+    rec_w, rec_w_m, rec_slip, _, rec_cmd, rec_tq_m, rec_normal, rec_traction, rec_xi = (out[k] for k in _PER_WHEEL)
+    applied = np.zeros((batch, 3))
+    s = plant.state
+    normal, traction = plant.normal_forces(s.theta_rad), np.zeros((batch, 3))
+    scale_col = scale[:, None]
+    for k in range(n):
+        tk = float(t[k])
+        s = plant.state
+        m = sensors.measure(tk, s.theta_rad, s.theta_dot_rad_s, s.omega_rad_s, s.wheel_angle_rad, applied)
+        ctrl = controller.update(
+            Measurement(tk, m.crawler_rate_rad_s, m.crawler_angle_rad, m.wheel_speed_rad_s, m.torque_nm), dt
+        )
+        xi = schedule.evaluate(tk, s.theta_rad) * scale_col
+        rec_angle[k], rec_rate[k], rec_w[k] = s.theta_rad, s.theta_dot_rad_s, s.omega_rad_s
+        rec_angle_m[k], rec_rate_m[k], rec_w_m[k] = m.crawler_angle_rad, m.crawler_rate_rad_s, m.wheel_speed_rad_s
+        rec_cmd[k], rec_tq_m[k], rec_normal[k], rec_traction[k], rec_xi[k] = (
+            ctrl.torque_nm, m.torque_nm, normal, traction, xi)
+        sup[k], fault[k] = ctrl.supervisor_on, ctrl.fault
+        override = None if traction_pts is None else np.full((batch, 3), held_value(traction_pts, tk))
+        res = plant.step(ctrl.torque_nm, dt, xi, traction_override_n=override)
+        applied = res.torque_nm
+        normal, traction = res.normal_force_n, res.traction_n
+        if k + 1 < n:
+            rec_slip[k + 1] = res.slip  # slip of cycle k comes from the step that ended at t_k (0 at rest)
+    return out, sup, fault
+
+
+_SCALARS = ("crawler_angle_rad", "crawler_rate_rad_s", "crawler_angle_meas_rad", "crawler_rate_meas_rad_s")
+_PER_WHEEL = ("wheel_speed_rad_s", "wheel_speed_meas_rad_s", "slip", "smooth_slip", "torque_cmd_nm", "torque_meas_nm",
+              "normal_force_n", "traction_n", "xi")
