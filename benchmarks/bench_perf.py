@@ -95,7 +95,8 @@ def sweep_figures() -> dict:
 
 
 def measure(args: argparse.Namespace) -> dict:
-    fig: dict = {"lockstep_3wd_slip_50hz": run_figure(50.0, 20.0, True, "slip")}
+    runs = [run_figure(50.0, 20.0, True, "slip") for _ in range(args.repeat)]  # the fastest of repeat runs
+    fig: dict = {"lockstep_3wd_slip_50hz": max(runs, key=lambda r: r["speed_vs_real_time"] or 0.0)}
     fig |= model_figures(args.repeat, args.batch)
     fig["help_s"] = help_figure(5)
     fig |= sweep_figures()
