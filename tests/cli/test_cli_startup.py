@@ -5,7 +5,6 @@ from __future__ import annotations
 import subprocess
 import sys
 
-import click
 import typer.core
 import typer.main
 
@@ -37,7 +36,7 @@ def test_listing_read_from_source_matches_the_commands():
     docs = app_module._command_docs()
     assert docs is not None, "a cli module's register() is not app.command('name')(function)"
     group = typer.main.get_group(app_module.app)
-    ctx = click.Context(group)
+    ctx = typer.Context(group)
     assert list(docs) == group.list_commands(ctx)
     for name, (_module, doc) in docs.items():
         real = group.get_command(ctx, name)
