@@ -62,11 +62,26 @@ class TorqueLimiter:
         self.driven = np.asarray(driven, dtype=bool).reshape(3)
 
     def apply(self, torque_nm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(B, 3) or (3,) torques -> (limited torques, fault per row); control/kernels.limit_row."""
+        from . import kernels
+
         t = np.asarray(torque_nm, dtype=float)
-        bad = ~np.isfinite(t) & self.driven
-        out = np.where(np.isfinite(t), np.clip(t, -self.limit_nm, self.limit_nm), 0.0)
-        out = np.where(self.driven, out, 0.0)
-        return out, bad.any(axis=-1)
+        raw = np.ascontiguousarray(t.reshape(-1, 3))
+        out, fault = np.empty_like(raw), np.empty(raw.shape[0], dtype=bool)
+        kernels.limit_batch(self.limit_nm, self.drive_vector, raw, out, fault)
+        return out.reshape(t.shape), (fault.reshape(t.shape[:-1]) if t.ndim > 1 else fault[0])
+
+    @property
+    def drive_vector(self) -> np.ndarray:
+        """The driven mask as 1.0 / 0.0, the kernels' form."""
+        return self.driven.astype(float)
+
+
+def as_rows(x: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array of ``shape`` for the kernels: itself when it already is one."""
+    if type(x) is np.ndarray and x.shape == shape and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), shape))
 
 
 def driven_mask(driven: list[int]) -> np.ndarray:
