@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import load_profile, load_scenario
-from ..trial.record import RecordLostError, write_json_atomic
+from ..trial.record import RecordLostError, RunDirError, lock_folder, write_json_atomic
 from ..trial.records import RecordFileError, TrialRecord, load_record
 from ..trial.runner import RunOptions, TrialResult, run_trial
 from .files import CampaignFile, CampaignTrial, Matrix, Session, check_inside, load_campaign_file
@@ -297,17 +297,26 @@ def run_campaign(opts: CampaignOptions, hooks: CampaignHooks,
     doc, plan = prepare(opts)
     out = Path(opts.out)
     (out / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
-    doc.sessions.append(Session(started_at=now_iso(), resume=opts.resume, no_input=opts.no_input))
-    todo, skipped = _sort_trials(doc, plan, out, hooks)
-    doc.status = "running"
-    _save(out, doc)
-    if opts.resume and hasattr(hooks.steps, "forget_mechanical_state"):
-        hooks.steps.forget_mechanical_state()  # nobody knows what was changed by hand meanwhile
-    (status, message, exit_code), ran = _run_all(opts, hooks, run_fn, doc, todo, len(skipped))
-    doc.status, doc.message = status, message
-    doc.sessions[-1].finished_at = now_iso()
-    _save(out, doc)
-    summary = rebuild_summary(out)
+    try:  # one campaign per folder: a second one (--resume) would set aside the trial the first is running
+        lock = lock_folder(out, "campaign")
+    except RunDirError as exc:
+        raise CampaignError(str(exc), exc.exit_code) from None
+    try:
+        if opts.resume:
+            doc, plan = prepare(opts)  # read again under the lock: what the other campaign left
+        doc.sessions.append(Session(started_at=now_iso(), resume=opts.resume, no_input=opts.no_input))
+        todo, skipped = _sort_trials(doc, plan, out, hooks)
+        doc.status = "running"
+        _save(out, doc)
+        if opts.resume and hasattr(hooks.steps, "forget_mechanical_state"):
+            hooks.steps.forget_mechanical_state()  # nobody knows what was changed by hand meanwhile
+        (status, message, exit_code), ran = _run_all(opts, hooks, run_fn, doc, todo, len(skipped))
+        doc.status, doc.message = status, message
+        doc.sessions[-1].finished_at = now_iso()
+        _save(out, doc)
+        summary = rebuild_summary(out)
+    finally:
+        lock.release()
     if status == "complete":
         _, entries = campaign_entries(out)
         if any(rec is None or TrialRecord.of(rec).verdict != "pass" for _, rec in entries):

@@ -195,17 +195,22 @@ def check_run_dir(path: Path, new: bool = False) -> None:
                           "or pass --out-new to write a new folder beside it")
 
 
-def _lock(path: Path) -> int:
+def _lock(path: Path, what: str = "run") -> int:
     fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise RunDirError(f"--out {path}: another run is writing into this folder: wait for it, "
+        raise RunDirError(f"--out {path}: another {what} is writing into this folder: wait for it, "
                           "or choose another --out") from None
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode())
     return fd
+
+
+def lock_folder(path: Path, what: str) -> RunDirClaim:
+    """An existing folder under this process's exclusive lock (a campaign folder: one campaign at a time)."""
+    return RunDirClaim(path=Path(path), created=False, _fd=_lock(Path(path), what))
 
 
 def claim_run_dir(path: Path, new: bool = False) -> RunDirClaim:

@@ -149,3 +149,19 @@ def test_a_symlinked_campaign_file_is_refused(tmp_path, campaign):
     (campaign / "campaign.json").symlink_to(real)
     with pytest.raises(CampaignError, match="a symlink"):
         load_campaign_file(campaign)
+
+
+def test_a_second_campaign_on_the_folder_is_refused_and_sets_nothing_aside(tmp_path, campaign):
+    """While one campaign runs (here: holds the folder's lock), a --resume of the same folder would set
+    aside the trial the first is writing; it is refused in one line instead."""
+    from crawlerbench.trial.record import lock_folder
+
+    running = campaign / "trials" / "02-short-3wd-pid"
+    before = _tree(campaign)
+    first = lock_folder(campaign, "campaign")
+    try:
+        with pytest.raises(CampaignError, match="another campaign is writing into this folder"):
+            run_campaign(_campaign(tmp_path, resume=True), _hooks(), run_fn=_fake_trial)
+    finally:
+        first.release()
+    assert _tree(campaign) == before and running.is_dir()
