@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import datetime as dt
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..config import load_scenario
 from ..config.scenario import Scenario
+from ..trial.record import utc_now
 
 CAMPAIGN_FILE = "campaign.json"
 
@@ -71,4 +71,4 @@ def plan_campaign(setups: Sequence[str], ctrls: Sequence[str], scenarios: Sequen
     return plan
 
 def now_iso() -> str:
-    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    return utc_now()
