@@ -27,7 +27,9 @@ def _wait_mid_trial(out: Path, proc: subprocess.Popen, name_prefix: str, timeout
 
 def test_resume_after_sigkill_mid_trial(tmp_path):
     out = tmp_path / "camp"
-    args = ["campaign", "--setups", "3wd", "--ctrls", "pid,slip", "--scenarios", "nom", "--duration", "12",
+    # 40 s in lock-step (~2-3 s of wall time): the record is written before the plots, so the window in which
+    # a trial has signals but no record is the loop alone; long enough to be caught on a loaded machine
+    args = ["campaign", "--setups", "3wd", "--ctrls", "pid,slip", "--scenarios", "nom", "--duration", "40",
             "--out", str(out), "--no-input", *SIM]
     proc = subprocess.Popen([*CLI, *args], cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
@@ -49,7 +51,7 @@ def test_resume_after_sigkill_mid_trial(tmp_path):
     assert res.returncode in (0, 1), res.stdout + res.stderr
     assert "killed mid-trial" in res.stdout
     doc = json.loads((out / "campaign.json").read_text())
-    assert doc["status"] == "complete" and doc["matrix"]["duration_s"] == 12
+    assert doc["status"] == "complete" and doc["matrix"]["duration_s"] == 40
     for t in doc["trials"]:
         assert (out / t["dir"] / "record.json").is_file(), t["name"]
     # the finished trial was skipped, not re-run
