@@ -44,8 +44,11 @@ def _worker_init(spec: tuple) -> None:
     _WORKER["evaluator"] = build_evaluator(spec)
 
 
-def _worker_eval(profile: Profile) -> Evaluation:
-    return _WORKER["evaluator"].evaluate(profile)  # type: ignore[attr-defined]
+def _worker_eval(profile: Profile | dict) -> Evaluation:
+    """Evaluate one candidate; a worker process gets the profile as plain data (generic pydantic
+    models do not pickle) and validates it again."""
+    doc = profile if isinstance(profile, Profile) else Profile.model_validate(profile)
+    return _WORKER["evaluator"].evaluate(doc)  # type: ignore[attr-defined]
 
 
 def build_evaluator(spec: tuple):
@@ -83,11 +86,20 @@ class FitReport:
     values: dict[str, float] = field(default_factory=dict)
 
 
-class Problem:
-    """Residuals of the targets as a function of unit-scaled parameters, cached by point."""
+class BudgetSpent(Exception):
+    """The evaluation budget is used up: the fit ends with the best point evaluated so far."""
 
-    def __init__(self, base: Profile, params: Sequence[Parameter], spec: tuple, workers: int = 1):
-        self.base, self.params, self.spec = base, list(params), spec
+
+class Problem:
+    """Residuals of the targets as a function of unit-scaled parameters, cached by point.
+
+    ``budget`` caps the number of distinct points evaluated (BudgetSpent once a new batch would
+    exceed it); ``best`` is the point with the lowest cost seen.
+    """
+
+    def __init__(self, base: Profile, params: Sequence[Parameter], spec: tuple, workers: int = 1,
+                 budget: int | None = None):
+        self.base, self.params, self.spec, self.budget = base, list(params), spec, budget
         self.cache: dict[tuple, Evaluation] = {}
         self.pool = None
         if workers > 1:
@@ -107,11 +119,19 @@ class Problem:
         """Evaluate several parameter points, the new ones together (one process each)."""
         keys = [tuple(np.round(np.asarray(u, float), 12)) for u in points]
         todo = [k for k in dict.fromkeys(keys) if k not in self.cache]
+        if todo and self.budget is not None and len(self.cache) + len(todo) > self.budget:
+            raise BudgetSpent
         profiles = [with_values(self.base, self.values(np.array(k))) for k in todo]
-        mapper: Callable = self.pool.map if self.pool is not None else map  # type: ignore[union-attr]
+        mapper: Callable = map
+        if self.pool is not None:
+            mapper, profiles = self.pool.map, [p.model_dump(mode="python") for p in profiles]
         for k, ev in zip(todo, mapper(_worker_eval, profiles), strict=True):
             self.cache[k] = ev
         return [self.cache[k] for k in keys]
+
+    def best(self) -> np.ndarray:
+        key = min(self.cache, key=lambda k: self.cache[k].cost)
+        return np.array(key)
 
     def residuals(self, u: np.ndarray) -> np.ndarray:
         return self.evaluate_many([u])[0].residuals
@@ -172,25 +192,31 @@ def fit(base: Profile, params: Sequence[Parameter], spec: tuple, method: str = "
         workers: int = 1, start: dict[str, float] | None = None) -> FitReport:
     """Fit ``params`` of ``base`` to the targets in ``spec``; ``max_evals`` caps the model evaluations."""
     started = time.perf_counter()
-    problem = Problem(base, params, spec, workers)
+    n_jac = len(params) + 1
+    # the budget is for the search; the Jacobian at the result (identifiability) comes on top
+    problem = Problem(base, params, spec, workers, budget=max(max_evals, n_jac + 1))
     try:
-        u0 = np.array([p.to_unit((start or {}).get(p.path, p.value)) for p in params])
-        before = problem.evaluate_many([np.array([p.to_unit(p.value) for p in params])])[0]
-        if method == "de":
-            u0 = _global_start(problem, u0, max_evals // 2, workers)
-        n_jac = len(params) + 1
-        res = least_squares(problem.residuals, u0, jac=problem.jacobian, bounds=(0.0, 1.0), method="trf",
-                            max_nfev=max(1, (max_evals - len(problem.cache)) // n_jac), x_scale=1.0)
-        u = np.clip(res.x, 0.0, 1.0)
+        u_start = np.array([p.to_unit(p.value) for p in params])
+        before = problem.evaluate_many([u_start])[0]
+        message = "budget of model evaluations used up: best point kept"
+        try:
+            u0 = np.array([p.to_unit((start or {}).get(p.path, p.value)) for p in params])
+            if method == "de":
+                u0 = _global_start(problem, u0, max_evals // 2, workers)
+            res = least_squares(problem.residuals, u0, jac=problem.jacobian, bounds=(0.0, 1.0), method="trf",
+                                max_nfev=max_evals, x_scale=1.0)
+            message = str(res.message)
+        except BudgetSpent:
+            pass
+        u = problem.best()  # never worse than the start, which was evaluated first
         after = problem.evaluate_many([u])[0]
-        if after.cost > before.cost:  # never hand back something worse than the start
-            u, after = np.array([p.to_unit(p.value) for p in params]), before
+        problem.budget = None
         jac = problem.jacobian(u)
         ident, cond, pairs = identifiability(jac, params)
         values = problem.values(u)
         reports = [ParameterReport(p.path, p.value, values[p.path], p.low, p.high, s, e, v)
                    for p, (s, e, v) in zip(params, ident, strict=True)]
         return FitReport(method, reports, before, after, cond, pairs, len(problem.cache),
-                         time.perf_counter() - started, str(res.message), values)
+                         time.perf_counter() - started, message, values)
     finally:
         problem.close()

@@ -12,7 +12,9 @@ from ..trial.records import RecordFileError, TrialRecord, load_record
 from .files import CampaignFile, check_inside, load_campaign_file
 from .plan import CAMPAIGN_FILE, CampaignError, now_iso
 
-METRIC_COLUMNS = ("mean_abs_slip", "distance_rad", "iae", "meaci")  # Table 7's |λ̄|, dist, IAE, MEACI
+# Table 7's |λ̄|, dist, IAE, MEACI in the paper's units (trial/metrics.py: Eq. 42 as printed, Eq. 41 in units of
+# the nominal torque), so the paper's number stands beside ours only where the units agree
+METRIC_COLUMNS = ("mean_abs_slip", "distance_rad", "iae_paper", "meaci_nominal")
 
 # Paper Table 7 (model.md §9): (controller, surface) -> setup -> (|λ̄|, distance rad, IAE, MEACI)
 PAPER_TABLE7: dict[tuple[str, str], dict[str, tuple[float, float, float, float]]] = {
@@ -67,7 +69,7 @@ def summarize(entries: Sequence[tuple[dict, dict | None]]) -> dict:
         ms = cell.pop("_m")
         cell["n"] = len(ms)
         cell["aborted"] = sum(1 for v in cell["verdicts"] if v == "aborted")
-        for key in (*METRIC_COLUMNS, "energy_per_rad", "energy_j"):
+        for key in (*METRIC_COLUMNS, "iae", "meaci", "energy_per_rad", "energy_j"):
             cell[key] = _mean([m.get(key) for m in ms])
         paper = PAPER_TABLE7.get((cell["ctrl"], cell["surface_case"]), {}).get(cell["setup"])
         cell["paper"] = dict(zip(METRIC_COLUMNS, paper, strict=True)) if paper else None
@@ -110,9 +112,9 @@ def energy_comparison(cells: Sequence[dict]) -> dict:
 
 ORDERING_CLAIMS = (
     ("3wd-further", "3wd travels further than 2wd", "distance_rad"),
-    ("3wd-tracks-better", "3wd tracks better than 2wd (lower IAE)", "iae"),
-    ("open-loop-worst", "open loop tracks worst (highest IAE of the controllers)", "iae"),
-    ("slip-most-effort", "slip control costs more effort than PID (higher MEACI)", "meaci"),
+    ("3wd-tracks-better", "3wd tracks better than 2wd (lower IAE)", "iae_paper"),
+    ("open-loop-worst", "open loop tracks worst (highest IAE of the controllers)", "iae_paper"),
+    ("slip-most-effort", "slip control costs more effort than PID (higher MEACI)", "meaci_nominal"),
 )
 
 
@@ -141,7 +143,7 @@ def _compare(cells: Sequence[dict]) -> dict[str, list[dict]]:
         if d2 is not None and d3 is not None:
             out["3wd-further"].append({"where": where, "a": d3, "b": d2, "holds": d3 > d2,
                                        "text": f"3wd {d3:.3g} rad vs 2wd {d2:.3g} rad"})
-        i2, i3 = val(c, "iae"), val(other, "iae")
+        i2, i3 = val(c, "iae_paper"), val(other, "iae_paper")
         if i2 is not None and i3 is not None:
             out["3wd-tracks-better"].append({"where": where, "a": i3, "b": i2, "holds": i3 < i2,
                                              "text": f"3wd {i3:.3g} vs 2wd {i2:.3g}"})
@@ -150,17 +152,18 @@ def _compare(cells: Sequence[dict]) -> dict[str, list[dict]]:
         here = {ctrl: c for (ctrl, s, st), c in by.items() if s == scn and st == setup}
         case = next(iter(here.values()))["surface_case"]
         where = f"{setup} · {case if case != 'other' else scn}"
-        ol = val(here.get("open-loop"), "iae")
-        rest = {k: val(c, "iae") for k, c in here.items() if k != "open-loop" and val(c, "iae") is not None}
+        ol = val(here.get("open-loop"), "iae_paper")
+        rest = {k: val(c, "iae_paper") for k, c in here.items()
+                if k != "open-loop" and val(c, "iae_paper") is not None}
         if ol is not None and rest:
             worst_other = max(rest.values())
             out["open-loop-worst"].append({"where": where, "a": ol, "b": worst_other, "holds": ol > worst_other,
                                            "text": f"open loop {ol:.3g} vs "
                                                    + ", ".join(f"{k} {v:.3g}" for k, v in rest.items())})
-        ms, mp = val(here.get("slip"), "meaci"), val(here.get("pid"), "meaci")
+        ms, mp = val(here.get("slip"), "meaci_nominal"), val(here.get("pid"), "meaci_nominal")
         if ms is not None and mp is not None:
             out["slip-most-effort"].append({"where": where, "a": ms, "b": mp, "holds": ms > mp,
-                                            "text": f"slip {ms:.4g} Nm vs PID {mp:.4g} Nm"})
+                                            "text": f"slip {ms:.4g} vs PID {mp:.4g} (x nominal torque)"})
     return out
 
 

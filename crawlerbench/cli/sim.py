@@ -49,7 +49,7 @@ def sim(
     started = time.perf_counter()
     result = simulate(prof.doc, setup, scen.doc, controller, rate_hz=rate_hz, duration_s=duration_s, seed=seed)
     wall_s = time.perf_counter() - started
-    m = metrics_of(result)
+    m = metrics_of(result, prof.doc.drive.torque_continuous_nm.value)
     record = {
         "software": "crawlerbench",
         "version": __version__,

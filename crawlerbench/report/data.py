@@ -11,7 +11,8 @@ from ..campaign.plan import CAMPAIGN_FILE, CampaignError
 from ..campaign.summary import METRIC_COLUMNS, campaign_entries, summarize
 from ..trial.record import read_record
 
-COLUMN_LABELS = {"mean_abs_slip": "|λ̄|", "distance_rad": "dist [rad]", "iae": "IAE", "meaci": "MEACI [Nm]"}
+COLUMN_LABELS = {"mean_abs_slip": "|λ̄|", "distance_rad": "dist [rad]", "iae": "IAE [rad/s]", "meaci": "MEACI [Nm]",
+                 "iae_paper": "IAE (Eq. 42)", "meaci_nominal": "MEACI (Eq. 41, x τ_nom)"}
 
 
 class ReportError(Exception):

@@ -166,9 +166,9 @@ def report_html(data: ReportData) -> str:
         parts.append(_table(header, rows, "matrix"))
         notes = sorted({c["paper_note"] for c in s["cells"] if c.get("paper_note")})
         parts += [f"<p class='small'>{_e(n)}</p>" for n in notes]
-        parts.append("<p class='small'>A simulator is not expected to hit the lab's numbers (and the paper's IAE is "
-                     "in other units); the orderings below are the check that model and controllers are plausible."
-                     "</p>")
+        parts.append("<p class='small'>IAE and MEACI in the paper's units (Eq. 42 as printed, Eq. 41 in units of the "
+                     "nominal torque: trial/metrics.py). A simulator is not expected to hit the lab's numbers; the "
+                     "orderings below are the check that model and controllers are plausible.</p>")
         e = s.get("energy") or {}
         parts.append("<h2>Energy per radian</h2>")
         parts.append(_table(["2wd [J/rad]", "3wd [J/rad]", "cell pairs", "2wd vs 3wd [%]", "paper [%]"],

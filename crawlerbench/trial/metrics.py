@@ -8,10 +8,24 @@ sampled loop does.
 Formulas (sums over samples k, wheels i in the setup's driven set D, |D| wheels, duration T = ΣΔt_k):
     distance_rad   = θ_end − θ_0                       (θ_end: the angle after the last cycle if given)
     mean_abs_slip  = (1 / (n·|D|)) Σ_k Σ_{i∈D} |λ_i,k|    (per wheel: (1/n) Σ_k |λ_i,k|)
-    iae            = (1 / T) Σ_k |ω_ref,k − θ̇_k|·Δt_k      (rad/s; Eq. 42 normalised by the duration)
-    meaci          = (1 / n) Σ_k Σ_{i∈D} |τ_i,k|           (Nm; Eq. 41)
+    iae            = (1 / T) Σ_k |ω_ref,k − θ̇_k|·Δt_k      (rad/s: the mean rate error)
+    iae_paper      = (1 / T) Σ_k |ω_ref,k − θ̇_k|           (rad/s per s: Eq. 42 as printed, see below)
+    meaci          = (1 / n) Σ_k Σ_{i∈D} |τ_i,k|           (Nm)
+    meaci_nominal  = (1 / n) Σ_k Σ_{i∈D} |τ_i,k| / τ_nom   (-: Eq. 41, torque in units of the nominal torque)
     energy_j       = Σ_k Σ_{i∈D} |τ_i,k·ω_i,k|·Δt_k        (mechanical energy at the wheel shafts)
     energy_per_rad = energy_j / |distance_rad|          (J/rad; NaN when the crawler did not move)
+
+Table 7's units (the paper's numbers are comparable with these two, not with iae / meaci):
+- Eq. 41 sums τ_c,nom,i, the control torque *normalised*: we divide by the nominal (continuous) torque
+  at the wheel shaft, τ_nom = 42 Nm (the motor's nominal torque through G1·G2, ``drive.
+  torque_continuous_nm``), because that is the torque a drive's "nominal" refers to (EPOS4 torque
+  set-points are per mille of the rated torque) and it puts the paper's 3wd PID NOM value (3.38)
+  next to ours (3.45 = 145 Nm / 42 Nm); NaN when the nominal torque is not given.
+- Eq. 42 is printed as IAE = Σ_0^n |e_ω(n)|, "normalised according to the time duration": a sum over
+  the samples without Δt, divided by the duration T. That is rate_hz × the mean error (50 × at 50 Hz),
+  numerically close to the mean error in deg/s (57.3 ×); the paper's values (0.24-0.44 for 3wd closed
+  loop, up to 3.38 where the crawler stalls: a stalled crawler's error is the whole 0.05 rad/s, i.e.
+  2.5 here) fit this reading and cannot be a mean in rad/s (that would be 5-70 times the reference).
 """
 
 from __future__ import annotations
@@ -31,6 +45,8 @@ class Metrics:
     mean_abs_slip: np.ndarray | float
     iae: np.ndarray | float
     meaci: np.ndarray | float
+    iae_paper: np.ndarray | float
+    meaci_nominal: np.ndarray | float
     energy_j: np.ndarray | float
     energy_per_rad: np.ndarray | float
     duration_s: float
@@ -53,6 +69,8 @@ class Metrics:
             "mean_abs_slip": val(self.mean_abs_slip),
             "iae": val(self.iae),
             "meaci": val(self.meaci),
+            "iae_paper": val(self.iae_paper),
+            "meaci_nominal": val(self.meaci_nominal),
             "energy_j": val(self.energy_j),
             "energy_per_rad": val(self.energy_per_rad),
             "duration_s": float(self.duration_s),
@@ -86,6 +104,7 @@ def compute_metrics(
     wheel_speed_rad_s: np.ndarray,
     driven: np.ndarray | list[bool],
     theta_end_rad: np.ndarray | float | None = None,
+    torque_nominal_nm: float | None = None,
 ) -> Metrics:
     """The Section 8 metrics; see the module docstring for every formula."""
     dt = sample_durations_s(t_s)
@@ -111,8 +130,10 @@ def compute_metrics(
     abs_slip = np.abs(lam[..., mask])
     mean_abs_slip = abs_slip.mean(axis=(0, -1))
     iae = (np.abs(ref - rate) * w_dt).sum(axis=0) / duration
+    iae_paper = np.abs(ref - rate).sum(axis=0) / duration
     abs_tq = np.abs(tq[..., mask])
     meaci = abs_tq.sum(axis=-1).mean(axis=0)
+    meaci_nominal = meaci / torque_nominal_nm if torque_nominal_nm else np.full(np.shape(meaci), np.nan)
     power = np.abs(tq[..., mask] * om[..., mask]).sum(axis=-1)
     energy = (power * w_dt).sum(axis=0)
     moved = np.abs(distance) > MIN_DISTANCE_RAD
@@ -128,6 +149,8 @@ def compute_metrics(
         mean_abs_slip=scalar(mean_abs_slip),
         iae=scalar(iae),
         meaci=scalar(meaci),
+        iae_paper=scalar(iae_paper),
+        meaci_nominal=scalar(meaci_nominal),
         energy_j=scalar(energy),
         energy_per_rad=scalar(energy_per_rad),
         duration_s=duration,
@@ -136,10 +159,11 @@ def compute_metrics(
     )
 
 
-def metrics_of(result: object) -> Metrics:
+def metrics_of(result: object, torque_nominal_nm: float | None = None) -> Metrics:
     """Metrics of a trial.simulate.SimResult (true rate and slip, commanded torque)."""
     r = result
     return compute_metrics(
         r.t_s, r.reference_rad_s, r.crawler_angle_rad, r.crawler_rate_rad_s, r.slip,  # type: ignore[attr-defined]
         r.torque_cmd_nm, r.wheel_speed_rad_s, r.driven, theta_end_rad=r.theta_end_rad,  # type: ignore[attr-defined]
+        torque_nominal_nm=torque_nominal_nm,
     )

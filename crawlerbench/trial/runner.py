@@ -371,7 +371,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
     try:  # the record first, then the plots (and the record again with them): never lost to a plot
         exit_code = write_outputs(
             record, out_dir, recorder=recorder, trace=bench.network.trace if bench is not None else None,
-            metrics=lambda sig: metrics_from_signals(sig, driven),
+            metrics=lambda sig: metrics_from_signals(sig, driven, profile.drive.torque_continuous_nm.value),
             verdict=lambda rec: evaluate_verdict(rec, scenario.limits, scenario.duration_s),
             plots=(lambda sig, done: plot_trial(sig, out_dir, title, wheels, done)) if opts.plots else None,
             exit_code=exit_code)
@@ -380,13 +380,15 @@ def run_trial(opts: RunOptions) -> TrialResult:
     return TrialResult(record=record, out_dir=out_dir, exit_code=exit_code)
 
 
-def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...]) -> dict:
-    """The record's metrics, computed from signals.csv alone (so anyone can recompute them)."""
+def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...],
+                         torque_nominal_nm: float | None = None) -> dict:
+    """The record's metrics, computed from signals.csv alone (so anyone can recompute them); the nominal
+    torque normalises Eq. 41's MEACI (trial/metrics.py)."""
     stack = lambda f: np.stack([sig[f"wheel{w}_{f}"] for w in (1, 2, 3)], axis=-1)  # noqa: E731
     m = compute_metrics(
         t_s=sig["t_s"], reference_rad_s=sig["reference_rad_s"], crawler_angle_rad=sig["crawler_angle_rad"],
         crawler_rate_rad_s=sig["crawler_rate_rad_s"], slip=stack("slip"), torque_nm=stack("torque_cmd_nm"),
-        wheel_speed_rad_s=stack("speed_rad_s"), driven=list(driven),
+        wheel_speed_rad_s=stack("speed_rad_s"), driven=list(driven), torque_nominal_nm=torque_nominal_nm,
     )
     return m.as_dict() if hasattr(m, "as_dict") else dict(m.__dict__)
 

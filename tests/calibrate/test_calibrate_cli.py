@@ -88,7 +88,7 @@ def test_logged_lock_step_run_fits_back_to_its_profile(tmp_path):
                              "step-validation", "--profile", str(true), "--out", str(run), "--no-input", "--seed", "1")
     assert code == 0, stderr
     code, stdout, stderr = invoke("calibrate", "--runs", str(run), "--params", "rolling_resistance_coeff",
-                                  "--max-evals", "12", "--json")
+                                  "--max-evals", "12", "--workers", "2", "--json")
     assert code == 0, stderr
     rep = json.loads(stdout)
     (p,) = rep["parameters"]

@@ -31,6 +31,8 @@ def hand_metrics(sig: dict, driven: tuple[int, ...]) -> dict:
         "mean_abs_slip": float(np.mean(np.abs(slips))),
         "iae": float(np.sum(np.abs(sig["reference_rad_s"] - sig["crawler_rate_rad_s"]) * dt) / dt.sum()),
         "meaci": float(np.mean(np.abs(torques).sum(axis=1))),
+        "meaci_nominal": float(np.mean(np.abs(torques).sum(axis=1))) / 42.0,  # Eq. 41: x the 42 Nm nominal torque
+        "iae_paper": float(np.sum(np.abs(sig["reference_rad_s"] - sig["crawler_rate_rad_s"])) / dt.sum()),
         "energy_per_rad": energy / abs(distance),
     }
 

@@ -57,3 +57,16 @@ def test_bad_shapes_are_reported():
     t, angle, rate, slip, torque, omega = _signals()
     with pytest.raises(ValueError, match="slip: expected 4 samples x 3 wheels"):
         compute_metrics(t, 0.05, angle, rate, slip[:, :2], torque, omega, [True, True, True])
+
+
+def test_table7_units_eq41_normalised_torque_and_eq42_as_printed():
+    """MEACI (Eq. 41) in units of the nominal torque; IAE (Eq. 42) as printed: Σ|e| over samples / duration."""
+    t, angle, rate, slip, torque, omega = _signals()
+    m = compute_metrics(t, 0.05, angle, rate, slip, torque, omega, [True, False, True], torque_nominal_nm=42.0)
+    assert m.meaci_nominal == pytest.approx((30 + 30 + 30 + 20) / 4 / 42.0)
+    assert m.iae_paper == pytest.approx((0.05 + 0.01 + 0.01 + 0.0) / 2.0)
+    assert m.iae_paper == pytest.approx(m.iae / 0.5)  # the sample period: rate_hz x the mean error
+    d = m.as_dict()
+    assert d["meaci_nominal"] == pytest.approx(m.meaci_nominal) and d["iae_paper"] == pytest.approx(m.iae_paper)
+    unknown = compute_metrics(t, 0.05, angle, rate, slip, torque, omega, [True, False, True])
+    assert np.isnan(unknown.meaci_nominal) and unknown.as_dict()["meaci_nominal"] is None
