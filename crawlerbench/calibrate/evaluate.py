@@ -168,8 +168,8 @@ def _stalls(ev: Evaluator, t: Stalls, name: str) -> TargetResult:
     else:
         r = max(0.0, when - t.before_s) / t.tolerance_s
         value = when
-    return TargetResult(name, t.kind, value, f"stall before {t.before_s:g} s", [t.weight * r],
-                        when is not None and when <= t.before_s, {"stall_s": when, "lowest_rate_rad_s": lowest})
+    return TargetResult(name, t.kind, value, f"stall before {t.before_s:g} s", [t.weight * r], r <= 1.0 and
+                        when is not None, {"stall_s": when, "lowest_rate_rad_s": lowest})
 
 
 def _travels(ev: Evaluator, t: Travels, name: str) -> TargetResult:

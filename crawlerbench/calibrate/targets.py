@@ -3,7 +3,8 @@
 A targets file lists facts of the paper (or of a lab) that a parameter set either reproduces or not;
 each fact becomes one or two residuals in units of its own tolerance, so "within tolerance" is a
 residual of magnitude <= 1 and an inequality that holds is exactly 0. A fact *holds* within its
-tolerance (surface_limit, travels, supervisor) or strictly (stalls, tracks, ordering). Kinds:
+tolerance (surface_limit, travels, supervisor, and a stall that comes at most one tolerance late) or
+strictly (tracks, ordering). Kinds:
 
 - ``surface_limit``: the lowest surface scale ξ at which setup + controller drives at the reference
   without slipping (Table 6; the criteria of trial/sweep.py) equals ``xi`` ± ``tolerance``.

@@ -1,7 +1,8 @@
 # The lab crawler of Uth et al. (2025), "Slip Prevention for Offshore External Crawler Robots".
 # Every parameter says where it comes from: "paper: <table/equation/section>", "datasheet: ...",
-# or "estimate: <why>" where the paper leaves it out. Estimates are calibrated so that the model
-# reproduces the paper's simulation facts (docs/model.md explains the calibration).
+# "estimate: <why>" where the paper leaves it out, or "calibrated: ..." where `crawlerbench calibrate
+# --targets paper` fitted an estimate within its stated bounds to the paper's facts (targets/paper.yaml;
+# docs/results.md says which facts hold and why the others cannot).
 schema_version: 1
 name: lab-crawler
 description: One clamp of the SubC Partners pipe crawler on a 1.08 m member, three EPOS4-driven drivetrains.
@@ -11,11 +12,11 @@ crawler:
   rest_angle_rad: {value: -1.1, source: "paper: Section 5.3 (equilibrium position, start of every test)"}
   mass_kg: {value: 120.0, bounds: [80.0, 250.0], source: "estimate: aluminium clamp frame, two arms, hydraulic piston and three drivetrains with motors; calibrated with com_distance_m so gravity at 1 rad from rest still leaves the 3wd PID torque headroom (docs/model.md)"}
   inertia_kgm2: {value: 60.0, bounds: [20.0, 150.0], source: "estimate: 120 kg at a radius of gyration of about 0.7 m about the member axis"}
-  com_distance_m: {value: 0.20, bounds: [0.05, 0.40], source: "estimate: the frame is nearly balanced around the member; L1*m*g = 235 Nm (docs/model.md)"}
-  wheel_radius_m: {value: 0.035, bounds: [0.030, 0.045], source: "estimate: 70 mm nylon wheels; calibrated so 3 x 54 Nm leaves torque headroom over the rolling resistance (docs/model.md)"}
-  wheel_inertia_kgm2: {value: 5.0, bounds: [2.0, 10.0], source: "estimate: rotor + gearhead about 2e-5 kg m2 (maxon EC with GP 52 C class) reflected through (353*1.4)^2 = 2.44e5; calibrated so the paper's Kp = 2436 gives a loop crossover near 40 rad/s at 50 Hz (docs/model.md)"}
+  com_distance_m: {value: 0.221365, bounds: [0.05, 0.40], source: "calibrated: paper.yaml on 2026-12-15; L1*m*g = 260 Nm: the load grows as the crawler climbs, so 2wd stalls after 13 s on NOM (Section 8.1) while 3wd keeps driving (docs/results.md)"}
+  wheel_radius_m: {value: 0.03, bounds: [0.030, 0.045], source: "calibrated: paper.yaml on 2026-12-15; 60 mm nylon wheels, at the lower bound: 3 x 54 Nm then carries 5.4 kN, so 3wd stays traction- and not torque-limited under the raised rolling resistance while 2wd (2 x 1.9 kN at equal torque) is not (docs/results.md)"}
+  wheel_inertia_kgm2: {value: 5.10781, bounds: [2.0, 10.0], source: "calibrated: paper.yaml on 2026-12-15; rotor + gearhead about 2e-5 kg m2 reflected through (353*1.4)^2 = 2.44e5 gives about 5; weakly determined by the targets (std 6 kg m2): the Fig. 15 supervisor off-time picks it"}
   wheel_viscous_nms_per_rad: {value: 6.0, bounds: [1.0, 15.0], source: "estimate: gearhead drag of about 4.6 Nm at the wheel at 0.05 rad/s crawler rate (0.77 rad/s wheel speed), i.e. some 90 % efficiency at 42 Nm"}
-  rolling_resistance_coeff: {value: 0.0963, bounds: [0.02, 0.15], source: "estimate: calibrated (docs/model.md): resistance of about 80 % of the 3wd traction capacity at the rest angle, so 3wd+PID slips between xi 0.9 and 0.53 and 2wd is marginal at xi 1 (Table 6); nylon wheels with embedded sand grains and a 5.2 deg shaft misalignment scrub"}
+  rolling_resistance_coeff: {value: 0.10461, bounds: [0.02, 0.15], source: "calibrated: paper.yaml on 2026-12-15; well determined (std 0.005): the load level behind all four Table 6 limits, 3.7 kN at rest, i.e. 3wd+PID limited near xi 0.89 and 2wd above 1 (docs/results.md); nylon wheels with embedded sand grains and a 5.2 deg shaft misalignment scrub"}
   viscous_friction_ns_per_rad: {value: 100.0, bounds: [0.0, 500.0], source: "estimate: small drive viscous friction (5 N at 0.05 rad/s)"}
   rolling_smoothing_rad_s: {value: 0.005, source: "estimate: smooth sign of rolling friction near standstill (10 % of the reference rate)"}
   slip_speed_floor_m_s: {value: 0.001, source: "estimate: 4 % of the 2.7 cm/s contact speed at 0.05 rad/s; guards Eq. 12 at standstill"}
@@ -92,8 +93,8 @@ controllers:
     supervisor_off: {value: 0.05, source: "paper: Eq. 14"}
     switching: sign
     boundary_layer: {value: 0.05, bounds: [0.02, 0.20], source: "estimate: slip-error width of the saturation band (boundary switching only); 0.02 is narrower than the discrete loop tolerates on wheel 2 (rho/phi vs R_w*dF/dlambda at 50 Hz) and lost surface range, 0.05 keeps the sign law's range with a third of its chattering (docs/results.md)"}
-    transfer_time_constant_s: {value: 0.04, bounds: [0.02, 0.20], source: "estimate: bumpless hand-over PID <-> slip law, two 50 Hz samples (paper silent)"}
-    rate_filter_time_s: {value: 0.05, bounds: [0.0, 0.20], source: "estimate: complementary filter of the IMU rate against the slowest wheel for the slip estimate; 0.05 s removes the Table 1 gyro noise and the 43 Hz sample-and-hold lag that trip the 0.10 supervisor on a wheel that does not slip (paper silent; docs/slip-controller.md)"}
+    transfer_time_constant_s: {value: 0.0401035, bounds: [0.02, 0.20], source: "calibrated: paper.yaml on 2026-12-15; bumpless hand-over PID <-> slip law, about two 50 Hz samples; only its combination with rate_filter_time_s is determined (correlation -1.00)"}
+    rate_filter_time_s: {value: 0.0479019, bounds: [0.0, 0.20], source: "calibrated: paper.yaml on 2026-12-15; complementary filter of the IMU rate against the slowest wheel for the slip estimate: about 0.05 s removes the Table 1 gyro noise and the 43 Hz hold lag that trip the 0.10 supervisor (docs/slip-controller.md); only its combination with transfer_time_constant_s is determined"}
 
 can:
   interface: socketcan

@@ -23,4 +23,4 @@ targets:
   - {kind: tracks, setup: 3wd, controller: pid, scenario: nom, tolerance: 0.20, settle_s: 3.0, weight: 2.0, source: "paper: Section 6.1 (the PID holds 0.05 rad/s within 20 % on NOM)"}
   - {kind: travels, setup: 3wd, controller: slip, scenario: nom, at_least_rad: 0.8, tolerance_rad: 0.1, source: "paper: Table 7 (3wd covers 0.80-1.30 rad on NOM)"}
   - {kind: travels, setup: 1wd, controller: open-loop, scenario: nom, at_most_rad: 0.1, tolerance_rad: 0.1, source: "paper: Section 7 (1wd cannot overcome gravity, never tested)"}
-  - {kind: supervisor, setup: 3wd, controller: slip, scenario: table6, on_s: 0.6, off_s: 0.8, tolerance_s: 0.1, ignore_before_s: 0.2, switching: sign, source: "paper: Section 7, Fig. 15 (supervisor on at 0.6 s, off at 0.8 s; the start from rest, where the saturated PID spins the wheels, is left out)"}
+  - {kind: supervisor, setup: 3wd, controller: slip, scenario: table6, on_s: 0.6, off_s: 0.8, tolerance_s: 0.1, weight: 2.0, ignore_before_s: 0.2, switching: sign, source: "paper: Section 7, Fig. 15 (supervisor on at 0.6 s, off at 0.8 s; the start from rest, where the saturated PID spins the wheels, is left out)"}

@@ -92,7 +92,7 @@ def test_logged_lock_step_run_fits_back_to_its_profile(tmp_path):
     assert code == 0, stderr
     rep = json.loads(stdout)
     (p,) = rep["parameters"]
-    assert p["before"] == pytest.approx(0.0963)
+    assert p["before"] == pytest.approx(load_profile().doc.crawler.rolling_resistance_coeff.value)
     assert p["after"] == pytest.approx(0.085, rel=0.02)
     assert p["identifiable"] == "well determined"
     (t,) = rep["targets"]
@@ -145,7 +145,7 @@ def test_bounds_are_validated(tmp_path):
     code, _, stderr = invoke("check", str(f))
     assert code == 2 and "crawler.mass_kg: expected bounds [low, high] with low < high" in stderr
     data["crawler"]["mass_kg"]["bounds"] = [80.0, 250.0]
-    data["crawler"]["rolling_resistance_coeff"]["bounds"] = [0.1, 0.2]  # 0.0963 outside: calibrate will not start
+    data["crawler"]["rolling_resistance_coeff"]["bounds"] = [0.12, 0.2]  # the value outside: calibrate will not start
     f.write_text(yaml.safe_dump(data))
     code, _, stderr = invoke("calibrate", "--targets", "paper", "--profile", str(f))
     assert code == 2 and "crawler.rolling_resistance_coeff: expected a value within its bounds" in stderr

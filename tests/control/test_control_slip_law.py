@@ -164,7 +164,9 @@ def test_slip_estimate_filter_comes_from_the_profile(tmp_path) -> None:
     from crawlerbench.control.factory import make_controller
 
     scenario = load_scenario("nom").doc
-    assert make_controller("slip", load_profile().doc, "3wd", scenario).params.rate_filter_time_s == 0.05
+    prof = load_profile().doc
+    assert (make_controller("slip", prof, "3wd", scenario).params.rate_filter_time_s
+            == prof.controllers.slip.rate_filter_time_s.value > 0)
     doc = yaml.safe_load(resolve(DEFAULT_PROFILE, "profiles").read_text())
     doc["controllers"]["slip"]["rate_filter_time_s"] = {"value": 0.0, "source": "estimate: test, raw rate"}
     path = tmp_path / "raw-rate.yaml"

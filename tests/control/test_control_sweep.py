@@ -45,12 +45,12 @@ def test_boundary_slip_control_gives_the_papers_ordering(limits) -> None:
     assert limits[("2wd", "slip-boundary")] < limits[("2wd", "pid")]
 
 
-def test_sign_slip_control_3wd_is_lowest(limits) -> None:
-    """With the paper's sign() law 3wd+slip is still the lowest, but only by one grid step at most:
-    its chattering costs tracking near the limit (docs/results.md)."""
+def test_sign_slip_control_gives_the_papers_ordering(limits) -> None:
+    """With the paper's own sign() law: 3wd+slip strictly lowest, the full Table 6 ordering, and slip
+    control widening 3wd's range by clearly more than one grid step (docs/results.md: 0.75 vs 0.89)."""
     three = limits[("3wd", "slip-sign")]
-    assert three <= limits[("3wd", "pid")]
-    assert three < limits[("2wd", "slip-sign")] < limits[("2wd", "pid")]
+    assert three < limits[("3wd", "pid")] - 0.1
+    assert limits[("3wd", "pid")] < limits[("2wd", "slip-sign")] < limits[("2wd", "pid")]
 
 
 def test_boundary_layer_loses_no_surface_range(limits) -> None:

@@ -3,8 +3,8 @@
 The step-validation scenario (Fig. 10: 0 -> 50 Nm at 3 s) is run through `crawlerbench run` on the
 simulated plant; the log's crawler rate carries the Table 1 IMU noise, so "near zero" means: the RMS
 rate error within 1.6x the log's own noise, the angle within 3 mrad and the final position within 1 %.
-J_c is small next to the wheels' reflected inertia (3·J_w·(L2/R_w)² ≈ 3570 kg·m²), so the wrong
-profile multiplies it by 10 to make the difference plain.
+J_c is small next to the wheels' reflected inertia (3·J_w·(L2/R_w)² ≈ 4970 kg·m² with 60 mm wheels), so the wrong
+profile multiplies it by 20 to make the difference plain.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def step_run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def wrong_inertia_profile(tmp_path_factory):
     data = yaml.safe_load(Path(load_profile().path).read_text())
-    data["crawler"]["inertia_kgm2"]["value"] *= 10.0
+    data["crawler"]["inertia_kgm2"]["value"] *= 20.0
     data["name"] = "lab-crawler-wrong-jc"
     path = tmp_path_factory.mktemp("prof") / "wrong-jc.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -53,7 +53,7 @@ def test_same_profile_gives_near_zero_error(step_run):
 def test_wrong_inertia_error_is_visible_and_reported(step_run, wrong_inertia_profile, tmp_path):
     good = validate_json(str(step_run), "--plot", str(tmp_path / "good.png"))
     bad = validate_json(str(step_run), "--profile", str(wrong_inertia_profile), "--plot", str(tmp_path / "bad.png"))
-    assert bad["crawler_inertia_kgm2"] == pytest.approx(600.0)
+    assert bad["crawler_inertia_kgm2"] == pytest.approx(1200.0)
     assert bad["profile"] == "lab-crawler-wrong-jc"
     assert bad["rms_angle_error_rad"] > 3.0 * good["rms_angle_error_rad"]
     assert bad["rms_rate_error_smoothed_rad_s"] > 1.5 * good["rms_rate_error_smoothed_rad_s"]
@@ -61,7 +61,7 @@ def test_wrong_inertia_error_is_visible_and_reported(step_run, wrong_inertia_pro
     code, stdout, _ = cli_invoke("validate", str(step_run), "--profile", str(wrong_inertia_profile),
                                  "--max-final-error", "0.3", "--plot", str(tmp_path / "bad2.png"))
     assert code == 1  # the verdict option turns the visible error into a failing exit code
-    assert "J_c 600" in stdout and "final position" in stdout
+    assert "J_c 1200" in stdout and "final position" in stdout
 
 
 def test_commanded_torque_alignment_also_validates(step_run, tmp_path):

@@ -89,13 +89,16 @@ STEP_TOL_RATE_RAD_S = 1e-3  # 2 % of the 0.05 rad/s reference
 STEP_TOL_SLIP = 5e-3
 
 
-@pytest.mark.parametrize("setup,ctrl", [("3wd", "open-loop"), ("3wd", "pid"), ("2wd", "pid")])
-def test_halving_the_internal_step_changes_a_20s_run_by_less_than_tolerance(profile, nom, setup, ctrl):
+# 2wd + PID runs at ξ = 1.2: on NOM itself (below its 1.07 surface limit) its wheels run away and the
+# instant of a runaway may move by one internal step (docs/model.md); the test is about smooth runs.
+@pytest.mark.parametrize("setup,ctrl,xi", [("3wd", "open-loop", 1.0), ("3wd", "pid", 1.0), ("2wd", "pid", 1.2)])
+def test_halving_the_internal_step_changes_a_20s_run_by_less_than_tolerance(profile, nom, setup, ctrl, xi):
     p = plant_params(profile, setup, nom)
     runs = []
     for h in (p.internal_step_s, p.internal_step_s / 2):
         controller = make_controller(ctrl, profile, setup, nom)
-        runs.append(simulate(profile, setup, nom, controller, seed=3, params=p.with_changes(internal_step_s=h)))
+        runs.append(simulate(profile, setup, nom, controller, seed=3, xi_scale=xi,
+                             params=p.with_changes(internal_step_s=h)))
     a, b = runs
     assert np.max(np.abs(a.crawler_angle_rad - b.crawler_angle_rad)) < STEP_TOL_ANGLE_RAD
     assert np.max(np.abs(a.crawler_rate_rad_s - b.crawler_rate_rad_s)) < STEP_TOL_RATE_RAD_S
