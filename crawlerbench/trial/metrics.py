@@ -94,6 +94,16 @@ def sample_durations_s(t_s: np.ndarray) -> np.ndarray:
     return np.append(gaps, np.median(gaps))
 
 
+def _check_shapes(n: int, mask: np.ndarray, *arrays: np.ndarray) -> None:
+    """ValueError naming the first signal whose sample count (or wheel axis) does not fit."""
+    if not mask.any():
+        raise ValueError("at least one driven wheel is needed")
+    names = ("crawler_angle_rad", "crawler_rate_rad_s", "slip", "torque_nm", "wheel_speed_rad_s")
+    for name, a, extra in zip(names, arrays, (0, 0, 1, 1, 1), strict=True):
+        if a.shape[0] != n or (extra and a.shape[-1] != 3):
+            raise ValueError(f"{name}: expected {n} samples{' x 3 wheels' if extra else ''}, found shape {a.shape}")
+
+
 def compute_metrics(
     t_s: np.ndarray,
     reference_rad_s: np.ndarray | float,
@@ -115,12 +125,7 @@ def compute_metrics(
     tq = np.asarray(torque_nm, dtype=float)
     om = np.asarray(wheel_speed_rad_s, dtype=float)
     mask = np.asarray(driven, dtype=bool).reshape(3)
-    if not mask.any():
-        raise ValueError("at least one driven wheel is needed")
-    for name, a, extra in (("crawler_angle_rad", ang, 0), ("crawler_rate_rad_s", rate, 0), ("slip", lam, 1),
-                           ("torque_nm", tq, 1), ("wheel_speed_rad_s", om, 1)):
-        if a.shape[0] != n or (extra and a.shape[-1] != 3):
-            raise ValueError(f"{name}: expected {n} samples{' x 3 wheels' if extra else ''}, found shape {a.shape}")
+    _check_shapes(n, mask, ang, rate, lam, tq, om)
     ref = np.asarray(reference_rad_s, dtype=float)
     ref = np.broadcast_to(ref.reshape(ref.shape + (1,) * (rate.ndim - ref.ndim)) if ref.ndim else ref, rate.shape)
     w_dt = dt.reshape((n,) + (1,) * (rate.ndim - 1))
