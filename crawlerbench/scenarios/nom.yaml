@@ -45,16 +45,16 @@ limits:
   - metric: distance_rad
     min: 0.5
     unit: rad
-    source: "paper: Table 7: every 3wd trial on NOM covered 0.80-1.30 rad while 2wd stalled at 0.25-0.40 rad; the reference is 1.0 rad (0.05 rad/s for 20 s) and the simulator covers 0.84-1.84 rad. Half the reference distance separates driving from stalling"
+    source: "paper: Table 7: every 3wd trial on NOM covered 0.80-1.30 rad while 2wd stalled at 0.25-0.40 rad; the reference is 1.0 rad (0.05 rad/s for 20 s); the simulator's 3wd covers 0.90-2.16 rad, its 2wd stalls after 0.15-0.61 rad. Half the reference distance separates driving from stalling"
   - metric: mean_abs_slip
     max: 0.5
     unit: "-"
-    source: "estimate: the simulator slips 0.03-0.08 closed loop and 0.35 with 2wd open loop on NOM; past 0.5 the wheels spin more than they roll (the lab's stalled 2wd trials, Table 7, had 0.66-0.73)"
+    source: "estimate: the simulator's 3wd slips 0.03 on NOM, its stalling 2wd 0.08 (slip control) to 0.96 (open loop); past 0.5 the wheels spin more than they roll (the lab's stalled 2wd trials, Table 7, had 0.66-0.73)"
   - metric: iae
     max: 0.02
     unit: rad/s
     ctrls: [pid, slip]
-    source: "estimate: the simulator tracks with 0.004-0.008 rad/s mean error on NOM; 0.02 rad/s is 40 % of the reference. Open loop does not track, so it has no IAE limit. Table 7's IAE is in other units (not comparable)"
+    source: "estimate: the simulator's 3wd tracks with 0.004-0.005 rad/s mean error on NOM, its stalling 2wd 0.020; 0.02 rad/s is 40 % of the reference. Open loop does not track, so it has no IAE limit. Table 7's IAE is Eq. 42 as printed, the record's iae_paper (50 x this at 50 Hz)"
   - metric: loop.lateness_p99_ms
     max: 10.0
     unit: ms

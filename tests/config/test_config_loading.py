@@ -40,8 +40,8 @@ def test_every_profile_parameter_says_where_it_comes_from(profile):
         if isinstance(node, dict):
             if "value" in node and "source" in node:
                 kind, _, why = node["source"].partition(":")
-                assert kind.strip() in {"paper", "datasheet", "estimate", "derived", "guess", "measured",
-                                        "convention"}, path
+                assert kind.strip() in {"paper", "datasheet", "estimate", "calibrated", "derived", "guess",
+                                        "measured", "convention"}, path
                 assert why.strip(), path
             for k, v in node.items():
                 walk(v, f"{path}.{k}")
