@@ -9,7 +9,7 @@ import time
 import typer
 
 from .. import __version__
-from ..config import load_profile, load_scenario
+from ..config import check_run, load_profile, load_scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..trial.metrics import metrics_of
 from ..trial.simulate import simulate
@@ -42,6 +42,7 @@ def sim(
     scen = load_scenario(scenario)
     if setup not in prof.doc.setups:
         raise UserError(f"{prof.path}: setups: expected a '{setup}' entry, found only {', '.join(prof.doc.setups)}")
+    check_run(prof, scen, setup, rate_hz=rate_hz, duration_s=duration_s, torque_nm=torque_nm)
     try:
         controller = make_controller(ctrl, prof.doc, setup, scen.doc, torque_nm=torque_nm)
     except ValueError as exc:

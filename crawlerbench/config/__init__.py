@@ -11,6 +11,7 @@ from .loader import (
     resolve,
 )
 from .profile import SETUP_NAMES, Profile, Setup
+from .run_options import check_run, pair_problems
 from .scenario import Scenario
 
 __all__ = [
@@ -23,7 +24,9 @@ __all__ = [
     "Setup",
     "builtin_names",
     "check_files",
+    "check_run",
     "load_profile",
     "load_scenario",
+    "pair_problems",
     "resolve",
 ]

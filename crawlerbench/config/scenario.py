@@ -10,43 +10,81 @@ from __future__ import annotations
 import math
 import string
 from collections.abc import Sequence
-from typing import Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PlainValidator, field_validator, model_validator
 
-from .common import NonNegativeFloat, PositiveFloat, Source, Strict
+from .common import MAX_TEXT, FieldProblem, Name, Real, Shown, Source, Strict, Text, between, raise_problems
 
 SurfaceCase = Literal["NOM", "S1", "S2", "other"]
 
+MAX_DURATION_S = 600.0  # 30 x the paper's 20 s trials; a longer endurance test is a campaign of trials
+MAX_ANGLE_RAD = 100.0  # |crawler angle| a schedule or fault may name (16 turns about the member)
+MAX_SCHEDULE = 1000  # entries of one schedule
+MAX_FAULTS = 100
+MAX_STEPS = 50  # operator steps before, and after
+MAX_LIMITS = 100
+XI_MAX = 5.0
+TimeS = between(0.0, MAX_DURATION_S, "s")
+AngleOrTime = between(-MAX_ANGLE_RAD, MAX_ANGLE_RAD)
+XI_TEXT = f"a surface scale in (0, {XI_MAX:g}], or a list of three (wheels 1, 2, 3)"
+
+
+def _is_number(x: object) -> bool:
+    return type(x) in (int, float) and math.isfinite(x)  # type: ignore[arg-type]
+
+
+def _xi(v: Any) -> float | tuple[float, float, float]:
+    """One surface scale for all wheels or one per wheel; strict numbers only."""
+    def ok(x: object) -> bool:
+        return _is_number(x) and 0.0 < x <= XI_MAX  # type: ignore[operator]
+
+    if isinstance(v, list | tuple) and len(v) == 3 and all(ok(x) for x in v):
+        return (float(v[0]), float(v[1]), float(v[2]))
+    if ok(v):
+        return float(v)
+    raise ValueError(XI_TEXT)
+
+
+XiValue = Annotated[float | tuple[float, float, float], PlainValidator(_xi)]
+
+
+def _sorted_problem(ats: list[float], field: str, key: str) -> list[tuple[str, str, Any]]:
+    for i in range(1, len(ats)):
+        if ats[i] < ats[i - 1]:
+            return [(f"{field}.{i}.{key}", f"schedule entries in increasing '{key}' (entry {i - 1} has "
+                     f"{ats[i - 1]:g})", ats[i])]
+    return []
+
 
 class SurfacePoint(Strict):
-    at: float
-    xi: PositiveFloat | tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
-        description="surface scale: one value for all wheels or one per wheel (1, 2, 3)"
-    )
+    at: AngleOrTime
+    xi: XiValue = Field(description="surface scale: one value for all wheels or one per wheel (1, 2, 3)")
 
 
 class Surface(Strict):
     by: Literal["time", "angle"] = "time"
-    schedule: list[SurfacePoint] = Field(min_length=1)
-    source: str = ""
+    schedule: list[SurfacePoint] = Field(min_length=1, max_length=MAX_SCHEDULE)
+    source: Text = ""
 
     @model_validator(mode="after")
     def _sorted(self) -> Surface:
-        ats = [p.at for p in self.schedule]
-        if ats != sorted(ats):
-            raise ValueError("schedule entries in increasing 'at'")
+        items = _sorted_problem([p.at for p in self.schedule], "schedule", "at")
+        if self.by == "time":
+            items += [(f"schedule.{i}.at", f"a time in [0, {MAX_DURATION_S:g}] s", p.at)
+                      for i, p in enumerate(self.schedule) if p.at < 0][:1]
+        raise_problems(items)
         return self
 
 
 class TorquePoint(Strict):
-    at_s: NonNegativeFloat
-    torque_nm: float
+    at_s: TimeS
+    torque_nm: between(-10000.0, 10000.0, "Nm")
 
 
 class TractionPoint(Strict):
-    at_s: NonNegativeFloat
-    force_n: float
+    at_s: TimeS
+    force_n: between(-1e6, 1e6, "N")
 
 
 FaultKind = Literal[
@@ -67,26 +105,30 @@ class Fault(Strict):
 
     kind: FaultKind
     by: Literal["time", "angle"] = "time"
-    at: float
-    until: float | None = None
-    node: int | None = Field(default=None, ge=1, le=127, description="CANopen node ID (frame faults: all if unset)")
-    share: float = Field(default=1.0, gt=0.0, le=1.0, description="fraction of frames dropped/delayed/corrupted")
-    delay_ms: NonNegativeFloat = 0.0
-    code: int | None = Field(default=None, ge=0, le=0xFFFF, description="EMCY / drive-fault error code")
-    source: str = ""
+    at: AngleOrTime
+    until: AngleOrTime | None = None
+    node: between(1, 127, integer=True) | None = Field(
+        default=None, description="CANopen node ID (frame faults: all if unset)")
+    share: between(0.0, 1.0, lo_open=True) = Field(
+        default=1.0, description="fraction of frames dropped/delayed/corrupted")
+    delay_ms: between(0.0, 10000.0, "ms") = 0.0
+    code: between(0, 0xFFFF, integer=True) | None = Field(default=None, description="EMCY / drive-fault error code")
+    source: Text = ""
 
     @model_validator(mode="after")
     def _consistent(self) -> Fault:
         if self.kind in NODE_FAULTS and self.node is None:
-            raise ValueError(f"a 'node' for fault kind {self.kind}")
+            raise_problems([("node", f"a 'node' for fault kind {self.kind}", None)])
         if self.kind in ONE_SHOT_FAULTS and self.until is not None:
-            raise ValueError(f"no 'until' for the one-shot fault kind {self.kind}")
+            raise_problems([("until", f"no 'until' for the one-shot fault kind {self.kind}", self.until)])
         if self.kind == "delay-frames" and not self.delay_ms > 0:
-            raise ValueError("a 'delay_ms' > 0 for fault kind delay-frames")
+            raise_problems([("delay_ms", "a 'delay_ms' > 0 for fault kind delay-frames", self.delay_ms)])
+        if self.by == "time" and self.at < 0:
+            raise_problems([("at", f"a time in [0, {MAX_DURATION_S:g}] s", self.at)])
         if self.until is not None and self.by == "time" and not self.until > self.at:
-            raise ValueError("'until' after 'at'")
+            raise_problems([("until", f"'until' after 'at' ({self.at:g} s)", self.until)])
         if self.until is not None and self.until == self.at:
-            raise ValueError("'until' different from 'at'")
+            raise_problems([("until", "'until' different from 'at'", self.until)])
         return self
 
 
@@ -129,22 +171,23 @@ def _check_placeholders(text: str | None) -> str | None:
     names = [f for f, _, _ in parts]
     bad = [n for n in names if n not in STEP_PLACEHOLDERS]
     if bad:
-        raise ValueError(f"placeholders among {{{'}, {'.join(STEP_PLACEHOLDERS)}}}, found {{{bad[0]}}}")
+        raise FieldProblem([("", f"placeholders among {{{'}, {'.join(STEP_PLACEHOLDERS)}}}", Shown(f"{{{bad[0]}}}"))])
     return text
 
 
 def _check_names(values: list[str] | None, allowed: tuple[str, ...], what: str) -> list[str] | None:
     for v in values or []:
         if v not in allowed:
-            raise ValueError(f"{what} among {', '.join(allowed)}, found {v!r}")
+            raise FieldProblem([(str(values.index(v)), f"{what} among {', '.join(allowed)}", v)])
     return values
 
 
 class SetupsAndCtrls(Strict):
     """``setups`` / ``ctrls``: the step or limit applies only to these (to all when unset)."""
 
-    setups: list[str] | None = Field(default=None, description="only for these setups (all if unset)")
-    ctrls: list[str] | None = Field(default=None, description="only for these controllers (all if unset)")
+    setups: list[str] | None = Field(default=None, max_length=10, description="only for these setups (all if unset)")
+    ctrls: list[str] | None = Field(default=None, max_length=10,
+                                    description="only for these controllers (all if unset)")
 
     @field_validator("setups")
     @classmethod
@@ -157,6 +200,23 @@ class SetupsAndCtrls(Strict):
         return _check_names(v, STEP_CTRLS, "controllers")
 
 
+StepBound = between(-1e12, 1e12)
+
+
+def _step_default(v: Any) -> bool | float | str | None:
+    """The answer taken with --no-input: true/false, a finite number or a text (checked against the kind)."""
+    if v is None or isinstance(v, bool):
+        return v
+    if _is_number(v) and abs(v) <= 1e12:
+        return float(v)
+    if isinstance(v, str) and len(v) <= MAX_TEXT:
+        return v
+    raise ValueError("true/false, a finite number or a text")
+
+
+StepDefault = Annotated[bool | float | str | None, PlainValidator(_step_default)]
+
+
 class OperatorStep(SetupsAndCtrls):
     """One instruction to the operator before or after a trial; its answer is stored in the record.
 
@@ -166,14 +226,15 @@ class OperatorStep(SetupsAndCtrls):
     ``default`` is the answer taken with ``--no-input``.
     """
 
-    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", description="key of the answer in the record")
-    text: str = Field(min_length=1)
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64, description="key of the answer in the record")
+    text: str = Field(min_length=1, max_length=MAX_TEXT)
     kind: StepKind = "confirm"
-    unit: str | None = Field(default=None, description="unit of a 'value' answer (bar, mm, degC, ...)")
-    min: float | None = None
-    max: float | None = None
-    default: bool | float | str | None = None
-    mechanical: str | None = None
+    unit: str | None = Field(default=None, min_length=1, max_length=50,
+                             description="unit of a 'value' answer (bar, mm, degC, ...)")
+    min: StepBound | None = None
+    max: StepBound | None = None
+    default: StepDefault = None
+    mechanical: str | None = Field(default=None, max_length=MAX_TEXT)
 
     _text = field_validator("text", "mechanical")(_check_placeholders)
 
@@ -181,35 +242,41 @@ class OperatorStep(SetupsAndCtrls):
     def _consistent(self) -> OperatorStep:
         if self.kind == "value":
             if not self.unit:
-                raise ValueError(f"a 'unit' for the value step {self.id!r}")
+                raise_problems([("unit", f"a 'unit' for the value step {self.id!r}", None)])
             if self.min is not None and self.max is not None and not self.min <= self.max:
-                raise ValueError(f"'min' <= 'max' in step {self.id!r}")
+                raise_problems([("max", f"'min' ({self.min:g}) <= 'max' in step {self.id!r}", self.max)])
             if self.default is not None:
                 if isinstance(self.default, bool) or not isinstance(self.default, int | float):
-                    raise ValueError(f"a numeric 'default' for the value step {self.id!r}")
+                    raise_problems([("default", f"a numeric 'default' for the value step {self.id!r}",
+                                     self.default)])
                 if (self.min is not None and self.default < self.min) or (
                     self.max is not None and self.default > self.max
                 ):
-                    raise ValueError(f"a 'default' within [min, max] in step {self.id!r}")
+                    raise_problems([("default", f"a 'default' within [min, max] in step {self.id!r}",
+                                     self.default)])
         elif self.unit is not None or self.min is not None or self.max is not None:
-            raise ValueError(f"'unit', 'min' and 'max' only on value steps (step {self.id!r} is {self.kind})")
+            field = "unit" if self.unit is not None else "min" if self.min is not None else "max"
+            raise_problems([(field, f"'unit', 'min' and 'max' only on value steps (step {self.id!r} is {self.kind})",
+                             getattr(self, field))])
         if self.kind in ("confirm", "yes-no") and self.default is not None and not isinstance(self.default, bool):
-            raise ValueError(f"a true/false 'default' for the {self.kind} step {self.id!r}")
+            raise_problems([("default", f"a true/false 'default' for the {self.kind} step {self.id!r}",
+                             self.default)])
         if self.kind == "note" and self.default is not None and not isinstance(self.default, str):
-            raise ValueError(f"a text 'default' for the note step {self.id!r}")
+            raise_problems([("default", f"a text 'default' for the note step {self.id!r}", self.default)])
         return self
 
 
 class Steps(Strict):
-    before: list[OperatorStep] = Field(default=[], description="asked before the drives are brought up")
-    after: list[OperatorStep] = Field(default=[], description="asked after the safe stop")
+    before: list[OperatorStep] = Field(default=[], max_length=MAX_STEPS,
+                                       description="asked before the drives are brought up")
+    after: list[OperatorStep] = Field(default=[], max_length=MAX_STEPS, description="asked after the safe stop")
 
     @model_validator(mode="after")
     def _unique(self) -> Steps:
         ids = [s.id for s in (*self.before, *self.after)]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
-            raise ValueError(f"unique step ids, found {dup[0]!r} twice")
+            raise_problems([("", "unique step ids", Shown(f"{dup[0]!r} twice"))])
         return self
 
 
@@ -217,53 +284,66 @@ class Limit(SetupsAndCtrls):
     """A pass/fail limit on one metric of the record; the verdict shows measured, limit and margin."""
 
     metric: str
-    min: float | None = None
-    max: float | None = None
-    unit: str
+    min: Real | None = None
+    max: Real | None = None
+    unit: str = Field(max_length=50)
     source: Source
 
     @field_validator("metric")
     @classmethod
     def _metric(cls, v: str) -> str:
         if v not in LIMIT_METRICS:
-            raise ValueError(f"a metric among {', '.join(LIMIT_METRICS)}, found {v!r}")
+            raise ValueError(f"a metric among {', '.join(LIMIT_METRICS)}")
         return v
 
     @model_validator(mode="after")
     def _consistent(self) -> Limit:
         if self.min is None and self.max is None:
-            raise ValueError(f"a 'min' and/or a 'max' for the limit on {self.metric}")
+            raise_problems([("", f"a 'min' and/or a 'max' for the limit on {self.metric}", Shown("neither"))])
         if self.min is not None and self.max is not None and not self.min <= self.max:
-            raise ValueError(f"'min' <= 'max' for the limit on {self.metric}")
+            raise_problems([("max", f"'min' ({self.min:g}) <= 'max' for the limit on {self.metric}", self.max)])
         expected = LIMIT_METRICS.get(self.metric)
         if expected is not None and self.unit != expected:
-            raise ValueError(f"unit {expected!r} for {self.metric}, found {self.unit!r}")
+            raise_problems([("unit", f"unit {expected!r} for {self.metric}", self.unit)])
         return self
 
 
 class Scenario(Strict):
     schema_version: Literal[1]
-    name: str
-    description: str = ""
+    name: Name
+    description: Text = ""
     surface_case: SurfaceCase = "other"
-    duration_s: PositiveFloat
-    start_angle_rad: float = -1.1
-    reference_rad_s: float = 0.05
-    member_elevation_rad: float = Field(
+    duration_s: between(0.0, MAX_DURATION_S, "s", lo_open=True)
+    start_angle_rad: between(-math.pi, math.pi, "rad") = -1.1
+    reference_rad_s: between(-1.0, 1.0, "rad/s") = 0.05
+    member_elevation_rad: between(0.0, math.pi / 2, "rad") = Field(
         default=0.0,
-        ge=0.0,
-        le=math.pi / 2,
         description="0 = horizontal member (full gravity in the clamp plane), pi/2 = vertical",
     )
-    clamping_force_scale: PositiveFloat = 1.0
+    clamping_force_scale: between(0.0, 2.0, lo_open=True) = 1.0
     surface: Surface
     torque_schedule: list[TorquePoint] | None = Field(
-        default=None, description="open-loop torque per driven wheel over time (overrides the setup's)"
+        default=None, min_length=1, max_length=MAX_SCHEDULE,
+        description="open-loop torque per driven wheel over time (overrides the setup's)"
     )
     traction_schedule: list[TractionPoint] | None = Field(
-        default=None, description="imposed traction per wheel over time (observer test, Fig. 14)"
+        default=None, min_length=1, max_length=MAX_SCHEDULE,
+        description="imposed traction per wheel over time (observer test, Fig. 14)"
     )
-    faults: list[Fault] = Field(default=[], description="faults injected by the simulated plant (sim/faults.py)")
+    faults: list[Fault] = Field(default=[], max_length=MAX_FAULTS,
+                                description="faults injected by the simulated plant (sim/faults.py)")
     steps: Steps = Field(default=Steps(), description="operator steps before / after the trial (trial/steps.py)")
-    limits: list[Limit] = Field(default=[], description="pass/fail limits on the metrics (trial/verdict.py)")
-    source: str = ""
+    limits: list[Limit] = Field(default=[], max_length=MAX_LIMITS,
+                                description="pass/fail limits on the metrics (trial/verdict.py)")
+    source: Text = ""
+
+    @model_validator(mode="after")
+    def _schedules_sorted(self) -> Scenario:
+        """held_value() reads a schedule as sorted: an unsorted one would hold the wrong value."""
+        items = []
+        if self.torque_schedule:
+            items += _sorted_problem([p.at_s for p in self.torque_schedule], "torque_schedule", "at_s")
+        if self.traction_schedule:
+            items += _sorted_problem([p.at_s for p in self.traction_schedule], "traction_schedule", "at_s")
+        raise_problems(items)
+        return self

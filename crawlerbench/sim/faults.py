@@ -199,6 +199,11 @@ def parse_fault_option(text: str) -> Fault:
                 data[key] = int(value, 0)
             except ValueError:
                 raise ValueError(f"--fault {text!r}: {key}: expected an integer, found {value!r}") from None
+        elif key in ("at", "until", "share", "delay_ms"):  # the schema's numbers are strict: no "2" for 2.0
+            try:
+                data[key] = float(value)
+            except ValueError:
+                raise ValueError(f"--fault {text!r}: {key}: expected a number, found {value!r}") from None
         else:
             data[key] = value
     data.setdefault("at", 0.0)

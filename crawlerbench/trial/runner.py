@@ -24,7 +24,7 @@ import numpy as np
 from ..bus import BusSettings
 from ..bus.inprocess import INTERFACE as INPROCESS
 from ..bus.open import BusOpenError, open_bus
-from ..config import load_profile, load_scenario
+from ..config import check_run, load_profile, load_scenario
 from ..config.profile import Profile
 from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
@@ -163,6 +163,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
     scen_l = load_scenario(opts.scenario)
     profile: Profile = prof_l.doc
     scenario: Scenario = scen_l.doc
+    check_run(prof_l, scen_l, opts.setup, rate_hz=opts.rate_hz, duration_s=opts.duration_s, torque_nm=opts.torque_nm)
     if opts.setup not in profile.setups:
         raise TrialError(f"--setup: expected one of {', '.join(profile.setups)}, found {opts.setup!r}")
     if opts.ctrl not in CONTROLLER_NAMES:

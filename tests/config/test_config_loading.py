@@ -61,7 +61,7 @@ def test_wrong_type_names_file_field_expected_and_found(tmp_path):
 def test_negative_inertia_rejected(tmp_path):
     path = write_profile(tmp_path, lambda d: d["crawler"]["inertia_kgm2"].update(value=-2.0))
     (line,) = problems_of(path)
-    assert "crawler.inertia_kgm2.value" in line and "expected a value > 0" in line and "-2.0" in line
+    assert "crawler.inertia_kgm2.value" in line and "expected a number in (0, 10000] kg m2" in line and "-2.0" in line
 
 
 def test_missing_field(tmp_path):
@@ -134,7 +134,7 @@ def test_check_command_exit_codes(cli, tmp_path):
     bad.write_text("schema_version: 1\nname: x\nduration_s: -3\nsurface: {schedule: [{at: 0, xi: 1}]}\n")
     code, _out, err = cli("check", "nom", str(bad))
     assert code == 2
-    assert f"{bad}: duration_s: expected a value > 0, found -3" in err
+    assert f"{bad}: duration_s: expected a number in (0, 600] s, found -3" in err
     assert "Traceback" not in err
 
 

@@ -38,7 +38,7 @@ def test_faults_load_with_defaults(tmp_path):
     ("fault", "needle"),
     [
         ("{kind: drop-node, node: 6, at: 1, colour: red}", "faults.0.colour: unknown key"),
-        ("{kind: drop-node, at: 1}", "faults.0: expected a 'node' for fault kind drop-node"),
+        ("{kind: drop-node, at: 1}", "faults.0.node: expected a 'node' for fault kind drop-node"),
         ("{kind: emcy, node: 5, at: 1, until: 2}", "no 'until' for the one-shot fault kind emcy"),
         ("{kind: drop-frames, at: 1, share: 1.5}", "faults.0.share"),
         ("{kind: delay-frames, at: 1}", "delay_ms"),

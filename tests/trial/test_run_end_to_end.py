@@ -58,8 +58,12 @@ def test_every_setup_and_controller_on_nom_lock_step(tmp_path, setup, ctrl):
 
 
 def test_torque_limit_holds_on_the_wire(tmp_path):
-    """2wd open loop asks 84 Nm; a 3wd run with --torque-nm 80 must be held at the 3wd limit of 54 Nm."""
-    result, plant = run_sim(tmp_path, setup="3wd", ctrl="open-loop", duration_s=1.0, torque_nm=80.0)
+    """An open-loop controller asking 80 Nm on a 3wd run must be held at the 3wd limit of 54 Nm (the option
+    --torque-nm 80 is refused before the run: config/run_options.py)."""
+    from crawlerbench.control.open_loop import OpenLoop
+
+    result, plant = run_sim(tmp_path, setup="3wd", ctrl="open-loop", duration_s=1.0,
+                            wrapper=lambda c: OpenLoop(80.0, c.limiter))
     applied = [t for r in plant.sync_log for t in r.torque_nm.values()]
     assert max(applied) <= 54.0 + 1e-9
     assert max(applied) > 53.9
