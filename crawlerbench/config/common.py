@@ -87,10 +87,10 @@ class Sourced(Strict, Generic[T]):
             return self
         lo, hi = self.bounds
         if not lo < hi:
-            raise_problems([("bounds", "bounds [low, high] with low < high", Shown(f"[{lo:g}, {hi:g}]"))])
+            raise_problems([("", "bounds [low, high] with low < high", Shown(f"[{lo:g}, {hi:g}]"))])
         v = self.value
         if not isinstance(v, int | float) or isinstance(v, bool):
-            raise_problems([("bounds", "bounds only on a numeric value", Shown(f"[{lo:g}, {hi:g}]"))])
+            raise_problems([("", "bounds only on a numeric value", Shown(f"[{lo:g}, {hi:g}]"))])
         return self
 
 
