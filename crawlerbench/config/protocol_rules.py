@@ -27,6 +27,13 @@ DRIVE_CONSUMER_MAX_MS = 1000.0
 STALE_MAX_MS = 1000.0
 TORQUE_LIMIT_PERMILLE = 2000  # 0x6071 target torque limits in maxon's DCF (±2000 ‰ of 0x6076)
 COMM_LOSS_ACTIONS = {1: "fault", 2: "disable voltage", 3: "quick stop"}  # 0x6007; 0 = no action
+# Bus load of the cyclic traffic (the same numbers as protocol/busload.py; a test keeps them equal): a CAN
+# 2.0A frame is 47 + 8 DLC bits, stuffing adds up to 20 %; per cycle one SYNC and, per drive, RPDO1 (5 B),
+# TPDO1 (5 B) and TPDO2 (8 B); the IMU one 8-byte frame per sample.
+FRAME_BITS = 47
+CYCLE_PDO_BYTES = (5, 5, 8)
+STUFFING_WORST = 1.2
+MAX_BUS_LOAD = 0.8
 GLOBAL_COB_IDS = {0x000: "NMT", 0x080: "SYNC", 0x100: "TIME", 0x7E4: "LSS response", 0x7E5: "LSS request"}
 
 
@@ -121,9 +128,28 @@ def comm_loss_problems(profile: Profile) -> list[Item]:
     return []
 
 
+def bus_load(rate_hz: float, bitrate: float, imu_rate_hz: float, drives: int = 3) -> float:
+    """Worst-case share of the bus the cyclic traffic takes (1.0 = saturated)."""
+    cycle = FRAME_BITS + drives * sum(FRAME_BITS + 8 * n for n in CYCLE_PDO_BYTES)
+    return (rate_hz * cycle + imu_rate_hz * (FRAME_BITS + 64)) * STUFFING_WORST / bitrate
+
+
+def bus_load_problems(profile: Profile) -> list[Item]:
+    rate = profile.controllers.rate_hz.value
+    bitrate = profile.can.bitrate.value
+    imu = profile.sensors.imu_rate_hz.value
+    load = bus_load(rate, bitrate, imu)
+    if load <= MAX_BUS_LOAD:
+        return []
+    per_hz = bus_load(1.0, bitrate, 0.0)
+    top = max(0.0, (MAX_BUS_LOAD - bus_load(0.0, bitrate, imu)) / per_hz)
+    return [("controllers.rate_hz.value", f"a rate up to {top:.0f} Hz (bus load <= {MAX_BUS_LOAD:.0%}): {rate:g} Hz "
+             f"needs {load:.0%} of a {bitrate / 1e6:g} Mbit/s bus (worst case)", rate)]
+
+
 def can_problems(profile: Profile) -> list[Item]:
     return (node_id_problems(profile) + imu_cob_id_problems(profile) + heartbeat_problems(profile)
-            + comm_loss_problems(profile))
+            + comm_loss_problems(profile) + bus_load_problems(profile))
 
 
 def drive_peak_nm(profile: Profile) -> float:

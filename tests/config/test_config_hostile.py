@@ -350,3 +350,17 @@ def test_record_hash_is_of_the_bytes_validated(tmp_path):
     path = tmp_path / "nom.yaml"
     path.write_bytes(NOM.read_bytes())
     assert load_scenario(path).sha256 == hashlib.sha256(NOM.read_bytes()).hexdigest()
+
+
+def test_bus_load_rule_matches_the_protocol_layer():
+    from crawlerbench.config.protocol_rules import bus_load
+    from crawlerbench.protocol.busload import bus_load as protocol_bus_load
+
+    for rate, bitrate, imu in ((50, 1_000_000, 43.0), (500, 250_000, 100.0), (1000, 1_000_000, 0.0)):
+        assert bus_load(rate, bitrate, imu) == pytest.approx(protocol_bus_load(rate, bitrate, imu))
+
+
+def test_loop_rate_the_profiles_bus_cannot_carry_is_refused_by_check(tmp_path):
+    path = mutated(tmp_path, BUILTIN_PROFILE, lambda d: d["can"]["bitrate"].update(value=50_000))
+    line = one_refusal(load_profile, path, "controllers.rate_hz.value")
+    assert "of a 0.05 Mbit/s bus" in line
