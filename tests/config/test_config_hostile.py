@@ -138,6 +138,8 @@ def test_setup_torque_limit_above_2000_permille_of_the_rated_torque_is_refused(t
     """0x6071 carries at most ±2000 ‰ of 0x6076: a smaller motor cannot give the 2wd 84 Nm."""
     def mutate(d):
         d["can"]["drive"]["motor_rated_torque_unm"]["value"] = 60000  # 2000 ‰ = 59.3 Nm at the wheel
+        d["can"]["drive"]["nominal_current_ma"]["value"] = 2000  # 0x6076 = 0x3001:01 x 0x3001:05 / 1000
+        d["can"]["drive"]["torque_constant_unm_per_a"]["value"] = 30000
     lines = refusal(load_profile, mutated(tmp_path, BUILTIN_PROFILE, mutate))
     assert {x.split(": ")[1] for x in lines} == {"setups.1wd.torque_limit_nm.value",
                                                  "setups.2wd.torque_limit_nm.value"}
