@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Generic, TypeVar
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 from pydantic import Strict as StrictType
 
 T = TypeVar("T")
@@ -38,6 +38,13 @@ Text = Annotated[str, StrictType(), Field(max_length=MAX_TEXT)]
 Name = Annotated[str, StrictType(), Field(min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00-\x1f\x7f/\\]+$")]
 
 
+def _no_bool(v: Any) -> Any:
+    if isinstance(v, bool):
+        raise ValueError("a number, not true/false")
+    return v
+
+
+NotBool = BeforeValidator(_no_bool)  # Literal[1] would take `true` as 1
 Real = Annotated[float, StrictType()]  # any finite number (the model config refuses inf and NaN)
 
 

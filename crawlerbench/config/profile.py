@@ -23,6 +23,7 @@ from .common import (
     Int,
     Name,
     NodeId,
+    NotBool,
     Real,
     Source,
     Sourced,
@@ -109,7 +110,7 @@ class Drive(Strict):
 
 
 class Drivetrain(Strict):
-    drivetrain: Literal[1, 2, 3]
+    drivetrain: Annotated[Literal[1, 2, 3], NotBool]
     node_id: Sourced[NodeId]
 
 
@@ -136,7 +137,7 @@ class Sensors(Strict):
 
 
 class Setup(Strict):
-    driven: list[Literal[1, 2, 3]] = Field(min_length=1, max_length=3)
+    driven: list[Annotated[Literal[1, 2, 3], NotBool]] = Field(min_length=1, max_length=3)
     torque_limit_nm: Sourced[WheelTorque]
     open_loop_torque_nm: Sourced[between(-10000.0, 10000.0, "Nm")]
     description: Text = ""
@@ -271,8 +272,8 @@ class ImuFraming(Strict):
     dtype: Literal["int16", "int32", "float32"] = "int16"
     scale: between(-1e6, 1e6) = 1.0e-4
     unit: Literal["rad_s", "deg_s"] = "rad_s"
-    axis: Literal[0, 1, 2] = 2
-    sign: Literal[-1, 1] = 1
+    axis: Annotated[Literal[0, 1, 2], NotBool] = 2
+    sign: Annotated[Literal[-1, 1], NotBool] = 1
     bias_rad_s: between(-100.0, 100.0, "rad/s") = 0.0
     source: Text = ""
 
@@ -335,7 +336,7 @@ class Can(Strict):
 
 
 class Profile(Strict):
-    schema_version: Literal[1]
+    schema_version: Annotated[Literal[1], NotBool]
     name: Name
     description: Text = ""
     crawler: CrawlerBody

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, PlainValidator, field_validator, model_validator
 
-from .common import MAX_TEXT, FieldProblem, Name, Real, Shown, Source, Strict, Text, between, raise_problems
+from .common import MAX_TEXT, FieldProblem, Name, NotBool, Real, Shown, Source, Strict, Text, between, raise_problems
 
 SurfaceCase = Literal["NOM", "S1", "S2", "other"]
 
@@ -309,7 +309,7 @@ class Limit(SetupsAndCtrls):
 
 
 class Scenario(Strict):
-    schema_version: Literal[1]
+    schema_version: Annotated[Literal[1], NotBool]
     name: Name
     description: Text = ""
     surface_case: SurfaceCase = "other"

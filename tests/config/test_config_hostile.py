@@ -366,3 +366,14 @@ def test_loop_rate_the_profiles_bus_cannot_carry_is_refused_by_check(tmp_path):
     path = mutated(tmp_path, BUILTIN_PROFILE, lambda d: d["can"]["bitrate"].update(value=50_000))
     line = one_refusal(load_profile, path, "controllers.rate_hz.value")
     assert "of a 0.05 Mbit/s bus" in line
+
+
+@pytest.mark.parametrize(("path", "key"), [(("can", "imu"), "sign"), ((), "schema_version")])
+def test_true_is_not_the_number_one(tmp_path, path, key):
+    def mutate(d):
+        node = d
+        for k in path:
+            node = node[k]
+        node[key] = True
+    line = one_refusal(load_profile, mutated(tmp_path, BUILTIN_PROFILE, mutate), ".".join((*path, key)))
+    assert line.endswith("found true")
