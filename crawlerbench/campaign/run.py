@@ -71,6 +71,8 @@ class CampaignOptions:
     plots: bool = True
     operator: str | None = None
     station: str | None = None
+    workers: int = 1  # trials side by side (campaign/parallel.py): only --plant sim --fast, nobody asked
+    dask: str | None = None  # or on the Dask scheduler at this address
 
 
 @dataclass
@@ -117,6 +119,10 @@ def _check_options(opts: CampaignOptions) -> None:
         raise CampaignError(f"--duration: expected a positive number of seconds, found {opts.duration_s:g}")
     if opts.fast and opts.plant == "hw":
         raise CampaignError("--fast: lock-step exists only for the simulated plant; drop --fast or use --plant sim")
+    from .parallel import parallel_refusal, wants_parallel
+
+    if wants_parallel(opts.workers, opts.dask) and (why := parallel_refusal(opts)) is not None:
+        raise CampaignError(why)  # on hardware, or someone would be asked: one trial at a time
 
 
 def load_for_resume(out: Path) -> CampaignFile:
@@ -274,6 +280,11 @@ def _run_one(opts: CampaignOptions, hooks: CampaignHooks, run_fn: Callable[[RunO
 def _run_all(opts: CampaignOptions, hooks: CampaignHooks, run_fn: Callable[[RunOptions], TrialResult],
              doc: CampaignFile, todo: list[PlannedTrial], done_before: int) -> tuple[Stop, list[str]]:
     """Run the trials in order until one stops the campaign; a retry runs the same trial again."""
+    from .parallel import run_parallel, wants_parallel
+
+    if wants_parallel(opts.workers, opts.dask):
+        return run_parallel(opts, hooks, doc, todo, done_before,
+                            lambda p: _run_options(opts, hooks, p, Path(opts.out) / doc.trial(p.name).dir))
     ran: list[str] = []
     i = 0
     try:  # Ctrl-C between trials (plots, files): the trials on disk stay as they are

@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, ProgressColum
 from rich.prompt import Prompt
 from rich.text import Text
 
+from ..campaign.parallel import choose_workers
 from ..campaign.plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial
 from ..campaign.run import (
     CampaignHooks,
@@ -93,6 +94,11 @@ def campaign(
     station: str | None = typer.Option(None, "--station", help="Test station for the records."),
     realtime: bool = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC per trial."),
     plots: bool = typer.Option(True, "--plots/--no-plots", help="Write each trial's plots."),
+    workers: int | None = typer.Option(None, "--workers", help="Trials side by side, in processes (0: all cores; "
+                                       "default: all cores with --plant sim --fast --no-input, else 1); "
+                                       "results do not depend on it."),
+    dask: str | None = typer.Option(None, "--dask", help="Run the trials on the Dask scheduler at this address "
+                                    "(tcp://host:8786; --plant sim --fast only); needs crawlerbench[cluster]."),
 ) -> None:
     """Run the Table 7 matrix in the paper's order; writes one folder per trial, campaign.json, summary.md."""
     if plant is not None:
@@ -116,6 +122,7 @@ def campaign(
     )
     screen = CampaignScreen(no_input)
     try:
+        opts.workers, opts.dask = choose_workers(opts, workers, dask)
         # the ETA needs the remaining scenario seconds: plan first (prepare validates, writes nothing)
         _doc, plan = prepare(opts)
         screen.eta["remaining_s"] = sum(p.duration_s for p in plan

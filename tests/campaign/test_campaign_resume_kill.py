@@ -30,7 +30,7 @@ def test_resume_after_sigkill_mid_trial(tmp_path):
     # 40 s in lock-step (~2-3 s of wall time): the record is written before the plots, so the window in which
     # a trial has signals but no record is the loop alone; long enough to be caught on a loaded machine
     args = ["campaign", "--setups", "3wd", "--ctrls", "pid,slip", "--scenarios", "nom", "--duration", "40",
-            "--out", str(out), "--no-input", *SIM]
+            "--out", str(out), "--no-input", *SIM, "--workers", "1"]  # one trial at a time: "02-" runs after "01-"
     proc = subprocess.Popen([*CLI, *args], cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
@@ -78,7 +78,7 @@ def test_resume_after_sigkill_mid_trial(tmp_path):
 def test_ctrl_c_mid_trial_stops_safely_and_resume_runs_it_again(tmp_path):
     out = tmp_path / "camp"
     args = ["campaign", "--setups", "3wd", "--ctrls", "pid", "--scenarios", "nom", "--duration", "30",
-            "--out", str(out), "--no-input", *SIM]
+            "--out", str(out), "--no-input", *SIM, "--workers", "1"]  # one trial at a time: "02-" runs after "01-"
     proc = subprocess.Popen([*CLI, *args], cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     try:
