@@ -32,7 +32,8 @@ from ..config import load_profile, load_scenario
 from ..trial.executor import DASK_MISSING, default_workers
 from ..trial.records import TrialRecord
 from ..trial.runner import RunOptions, run_trial
-from .plan import CampaignError, PlannedTrial, now_iso
+from .plan import CampaignError, PlannedTrial
+from .run import now_iso  # wherever run.py takes its UTC timestamps from
 
 Stop = tuple[str, str, int]
 GRACE_S = 3.0  # after Ctrl-C, the running trials' time to stop safely and write their record
