@@ -19,7 +19,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import can
 import canopen
 import numpy as np
 
@@ -69,10 +68,16 @@ class StopReport:
     confirmed: dict[int, bool] = field(default_factory=dict)
     final_state: dict[int, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    errors: dict[int, list[str]] = field(default_factory=dict)  # per node (0 = the bus): steps that raised
 
     @property
     def all_confirmed(self) -> bool:
         return all(self.confirmed.values())
+
+
+def _stop_rpdo(drive: Epos4Drive, now: float) -> None:
+    with contextlib.suppress(Cia402Timeout):  # a goal not reached in time is judged by the confirmation
+        drive.send_rpdo(now)
 
 
 def cycle_ms_for(rate_hz: float) -> int:
@@ -330,48 +335,77 @@ class Bench:
     def safe_stop(self, timeout_s: float = 1.0) -> StopReport:
         """Zero torque → quick stop (enabled drives) → disable voltage on every drive, confirmed by a
         fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0 on answering
-        drives (the master's heartbeat stops now). Never raises on bus errors."""
+        drives (the master's heartbeat stops now).
+
+        Never raises an Exception: each step of each drive runs on its own, so one drive's error (a bus
+        error, a corrupted frame's KeyError, anything) is recorded under that drive in the report and
+        the other drives' steps still run. A BaseException (the second Ctrl-C) is left to the caller,
+        whose answer is ``emergency_stop``.
+        """
         report = StopReport()
         self.running = False
         self.started = False
-        self.heartbeats.disarm()
-        self.emcy.drain()
+        self._attempt(report, None, "watchers", self._disarm_watchers)
         for drive in self.drives:
             drive.command_permille = 0
             drive.streaming = False
         now = self._clock()
         for drive in self.drives:
-            enabled = drive.machine.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
-            drive.machine.set_goal(Goal.QUICK_STOP if enabled else Goal.DISABLED, now)
+            self._attempt(report, drive.node_id, "quick stop", lambda d=drive: d.machine.set_goal(
+                Goal.QUICK_STOP if d.machine.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
+                else Goal.DISABLED, now))
         self._cycle_until_reached(now + timeout_s / 2, report)
         now = self._clock()
         for drive in self.drives:
-            drive.machine.set_goal(Goal.DISABLED, now)
+            self._attempt(report, drive.node_id, "disable voltage",
+                          lambda d=drive: d.machine.set_goal(Goal.DISABLED, now))
         confirmed = self._cycle_until_reached(now + timeout_s / 2, report)
         for drive in self.drives:
-            report.confirmed[drive.node_id] = drive.node_id in confirmed
-            report.final_state[drive.node_id] = drive.machine.state.value
-            if drive.node_id not in confirmed:
-                report.problems.append(f"node {drive.node_id}: disable not confirmed by statusword "
-                                       f"(last state '{drive.machine.state.value}')")
-            try:
-                drive.enter_pre_operational()
-                if not drive.stale and not drive.release_master_watch():
-                    report.problems.append(f"node {drive.node_id}: heartbeat consumer 0x1016:01 not cleared")
-            except (can.CanError, OSError, RuntimeError) as exc:
-                report.problems.append(f"node {drive.node_id}: NMT pre-operational not sent: {exc}")
+            self._finish_drive(drive, drive.node_id in confirmed, report)
         return report
+
+    def _disarm_watchers(self) -> None:
+        self.heartbeats.disarm()
+        self.emcy.drain()
+
+    def _finish_drive(self, drive: Epos4Drive, confirmed: bool, report: StopReport) -> None:
+        """One drive's end of the stop: the confirmation verdict, NMT pre-operational, 0x1016:01 = 0."""
+        node = drive.node_id
+        report.confirmed[node] = confirmed
+        report.final_state[node] = drive.machine.state.value
+        if not confirmed:
+            report.problems.append(f"node {node}: disable not confirmed by statusword "
+                                   f"(last state '{drive.machine.state.value}')")
+        self._attempt(report, node, "NMT pre-operational", drive.enter_pre_operational)
+        if not drive.stale:
+            released = self._attempt(report, node, "heartbeat consumer release", drive.release_master_watch)
+            if released is False:
+                report.problems.append(f"node {node}: heartbeat consumer 0x1016:01 not cleared")
+
+    @staticmethod
+    def _attempt(report: StopReport, node: int | None, step: str, fn: Callable[[], object]) -> object:
+        """Run one stop step; any Exception is recorded (once per node and step) and None returned."""
+        try:
+            return fn()
+        except Exception as exc:
+            text = f"{step}: {type(exc).__name__}: {exc}"
+            errors = report.errors.setdefault(node if node is not None else 0, [])
+            if text not in errors:
+                errors.append(text)
+                report.problems.append(f"{'bus' if node is None else f'node {node}'}: {text}")
+            return None
 
     def emergency_stop(self) -> None:
         """The second Ctrl-C: zero torque and disable voltage on every drive at once, no confirmation
-        awaited (the operator asked to get out now). Never raises."""
+        awaited (the operator asked to get out now). Never raises an Exception."""
         self.running = False
         self.started = False
         now = self._clock()
         for drive in self.drives:
             drive.command_permille = 0
             drive.streaming = False
-            drive.machine.set_goal(Goal.DISABLED, now)
+            with contextlib.suppress(Exception):
+                drive.machine.set_goal(Goal.DISABLED, now)
         for _ in range(2):
             for drive in self.drives:
                 with contextlib.suppress(Exception):
@@ -382,29 +416,40 @@ class Bench:
             with contextlib.suppress(Exception):
                 drive.enter_pre_operational()
 
+    def _send_stop_cycle(self, now: float, report: StopReport) -> None:
+        """One period of the stop: each drive's RPDO (zero torque, the stop controlword), SYNC, heartbeat."""
+        for drive in self.drives:
+            self._attempt(report, drive.node_id, "RPDO", lambda d=drive: _stop_rpdo(d, now))
+        self._attempt(report, None, "SYNC", lambda: self.network.send_message(COB_SYNC, b""))
+        self._attempt(report, None, "master heartbeat", lambda: self.master_heartbeat.poll(now))
+
     def _cycle_until_reached(self, deadline_s: float, report: StopReport) -> set[int]:
         marks = {d.node_id: d.tpdo1_count for d in self.drives}
         confirmed: set[int] = set()
         while True:
             start = self._clock()
-            for drive in self.drives:
-                try:
-                    drive.send_rpdo(start)
-                except Cia402Timeout:
-                    pass
-                except (can.CanError, OSError, RuntimeError) as exc:
-                    report.problems.append(f"node {drive.node_id}: RPDO not sent: {exc}")
-            try:
-                self.network.send_message(COB_SYNC, b"")
-                self.master_heartbeat.poll(start)
-            except (can.CanError, OSError, RuntimeError) as exc:
-                report.problems.append(f"SYNC not sent: {exc}")
-            confirmed = {d.node_id for d in self.drives if d.tpdo1_count > marks[d.node_id] and d.machine.reached}
+            self._send_stop_cycle(start, report)
+            confirmed = {d.node_id for d in self.drives
+                         if self._attempt(report, d.node_id, "confirmation",
+                                          lambda d=d: d.tpdo1_count > marks[d.node_id] and d.machine.reached)}
             if len(confirmed) == len(self.drives) or self._clock() > deadline_s:
                 return confirmed
             rest = self.period_s - (self._clock() - start)
             if rest > 0:
                 time.sleep(rest)
+
+    def malformed_frames(self) -> dict[str, int]:
+        """Frames ignored or padded because their length was wrong, by node and kind (only non-zero)."""
+        counts: dict[str, int] = {}
+        for drive in self.drives:
+            for kind, n in drive.malformed.items():
+                counts[f"node {drive.node_id} {kind}"] = n
+        for node, n in self.emcy.malformed.items():
+            counts[f"node {node} EMCY"] = n
+        for node, n in self.heartbeats.malformed.items():
+            counts[f"node {node} heartbeat"] = n
+        counts["IMU"] = self.imu.malformed
+        return {k: v for k, v in counts.items() if v}
 
     def close(self) -> None:
         """Release subscriptions; disconnect the network when the bench opened it. Idempotent."""

@@ -121,6 +121,12 @@ class Epos4Drive:
         self.node = canopen.RemoteNode(node_id, canopen.ObjectDictionary())
         self.node.sdo.RESPONSE_TIMEOUT = can_cfg.sdo_timeout_s.value
         network.add_node(self.node)
+        # Only canopen's SDO client is used. Its NMT and EMCY consumers parse every heartbeat / EMCY
+        # unchecked: a corrupted heartbeat byte leaves an unknown NMT state that makes canopen's own
+        # send_command raise KeyError (seen inside the safe stop), a short EMCY raises struct.error. The
+        # bench's watchers parse those frames defensively instead (devices/watchers.py).
+        for cob, cb in self._canopen_consumers():
+            network.unsubscribe(cob, cb)
         self.scaling = DriveScaling.from_profile(profile, setup)
         self.machine = Cia402Machine(node_id, transition_timeout_s)
         self.identity: DriveIdentityReport | None = None
@@ -134,6 +140,7 @@ class Epos4Drive:
         self._rx2_count = 0
         self._seen_rx1 = 0
         self.missed_cycles = 0
+        self.malformed = {"TPDO1": 0, "TPDO2": 0}  # frames with a DLC other than the PDO plan's: ignored
         network.subscribe(cobid.COB_TPDO[0] + node_id, self._on_tpdo1)
         network.subscribe(cobid.COB_TPDO[1] + node_id, self._on_tpdo2)
 
@@ -186,7 +193,7 @@ class Epos4Drive:
     def configure(self, cycle_ms: int, heartbeat_scale: float = 1.0) -> None:
         """Pre-operational set-up: heartbeats, cycle time, CST, the PDO plan; other PDOs disabled."""
         can_cfg = self.profile.can
-        self.node.nmt.send_command(nmt.NMT_ENTER_PRE_OPERATIONAL)
+        self._nmt(nmt.NMT_ENTER_PRE_OPERATIONAL)
         self._download(od.PRODUCER_HEARTBEAT, 0, _U16, round(can_cfg.drive_heartbeat_ms.value), "heartbeat producer")
         timeout_ms = min(0xFFFF, round(can_cfg.drive_consumer_timeout_ms.value * heartbeat_scale))
         consumer = (can_cfg.master_node_id.value << 16) | timeout_ms
@@ -204,12 +211,16 @@ class Epos4Drive:
         for k in (2, 3):
             self._map_pdo(od.TPDO_COMM + k, od.TPDO_MAP + k, cobid.COB_TPDO[k] + n, None)
 
+    def _nmt(self, command: int) -> None:
+        """One NMT frame to this node, built here: nothing a received frame said can make it fail."""
+        self.network.send_message(cobid.COB_NMT, bytes([command, self.node_id]))
+
     def start(self) -> None:
         """NMT start: PDOs flow from the next SYNC on."""
-        self.node.nmt.send_command(nmt.NMT_START)
+        self._nmt(nmt.NMT_START)
 
     def enter_pre_operational(self) -> None:
-        self.node.nmt.send_command(nmt.NMT_ENTER_PRE_OPERATIONAL)
+        self._nmt(nmt.NMT_ENTER_PRE_OPERATIONAL)
 
     def release_master_watch(self, timeout_s: float = 0.1) -> bool:
         """After a stop: 0x1016:01 = 0, so the silent master does not leave a heartbeat fault behind.
@@ -229,18 +240,22 @@ class Epos4Drive:
 
     # ---- notifier thread ----------------------------------------------------------------------
     def _on_tpdo1(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if len(data) >= _TPDO1.size:
-            sw, mode, torque = _TPDO1.unpack_from(data, 0)
-            self._t1 = (sw, mode, torque, self._clock())
-            self._rx1_count += 1
-            self.rx_event.set()
+        if len(data) != _TPDO1.size:  # not the mapped length: counted, never decoded (CiA 301 0x8210)
+            self.malformed["TPDO1"] += 1
+            return
+        sw, mode, torque = _TPDO1.unpack_from(data, 0)
+        self._t1 = (sw, mode, torque, self._clock())
+        self._rx1_count += 1
+        self.rx_event.set()
 
     def _on_tpdo2(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if len(data) >= _TPDO2.size:
-            pos, vel = _TPDO2.unpack_from(data, 0)
-            self._t2 = (pos, vel, self._clock())
-            self._rx2_count += 1
-            self.rx_event.set()
+        if len(data) != _TPDO2.size:
+            self.malformed["TPDO2"] += 1
+            return
+        pos, vel = _TPDO2.unpack_from(data, 0)
+        self._t2 = (pos, vel, self._clock())
+        self._rx2_count += 1
+        self.rx_event.set()
 
     # ---- cycle path ---------------------------------------------------------------------------
     @property
@@ -315,11 +330,18 @@ class Epos4Drive:
             tpdo2_s=None if t2 is None else t2[2],
         )
 
+    def _canopen_consumers(self) -> tuple[tuple[int, Callable], ...]:
+        """canopen's own heartbeat, EMCY and NMT-command callbacks for this node (unused here)."""
+        return ((cobid.COB_HEARTBEAT + self.node_id, self.node.nmt.on_heartbeat),
+                (cobid.COB_EMCY + self.node_id, self.node.emcy.on_emcy), (cobid.COB_NMT, self.node.nmt.on_command))
+
     def close(self) -> None:
         for cob, cb in ((cobid.COB_TPDO[0], self._on_tpdo1), (cobid.COB_TPDO[1], self._on_tpdo2)):
             if cob + self.node_id in self.network.subscribers:
                 self.network.unsubscribe(cob + self.node_id, cb)
-        if self.node_id in self.network:
+        if self.network.nodes.get(self.node_id) is self.node:
+            for cob, cb in self._canopen_consumers():  # re-subscribed so canopen's removal finds them
+                self.network.subscribe(cob, cb)
             del self.network[self.node_id]
 
 

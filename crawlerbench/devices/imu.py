@@ -33,12 +33,19 @@ class Imu:
         self.decoder = ImuDecoder(framing)
         self._clock = clock
         self._last: tuple[float, float] | None = None  # (rate, monotonic time), replaced atomically
+        self.malformed = 0  # frames at the IMU's ID that did not decode (a stream's partial packets excepted)
         network.subscribe(framing.can_id, self._on_frame)
 
     def _on_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        rate = self.decoder.feed(can_id, bytes(data), timestamp)
+        try:
+            rate = self.decoder.feed(can_id, bytes(data), timestamp)
+        except Exception:  # a frame the decoder cannot take is counted, never raised on the notifier
+            self.malformed += 1
+            return
         if rate is not None:
             self._last = (rate, self._clock())
+        elif self.framing.kind != "easyprofile":
+            self.malformed += 1
 
     def read(self, now_s: float) -> ImuReading:
         last = self._last

@@ -92,11 +92,15 @@ class EmcyWatcher:
         self.history: collections.deque[Emcy] = collections.deque(maxlen=64)
         self._network = network
         self._ids = list(node_ids)
+        self.malformed: dict[int, int] = {n: 0 for n in self._ids}  # EMCYs shorter than 8 bytes (kept if >= 2)
         for node_id in self._ids:
             network.subscribe(COB_EMCY + node_id, self._on_emcy)
 
     def _on_emcy(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        event = decode_emcy(can_id - COB_EMCY, bytes(data), self._clock())
+        node_id = can_id - COB_EMCY
+        if len(data) != 8:
+            self.malformed[node_id] = self.malformed.get(node_id, 0) + 1
+        event = decode_emcy(node_id, bytes(data), self._clock())
         if event is not None:
             self._events.append(event)
             self.history.append(event)
@@ -130,6 +134,7 @@ class HeartbeatWatcher:
         self.last_s: dict[int, float | None] = {n: None for n in timeouts_s}
         self.state: dict[int, int | None] = {n: None for n in timeouts_s}
         self.bootups: dict[int, int] = {n: 0 for n in timeouts_s}
+        self.malformed: dict[int, int] = {n: 0 for n in timeouts_s}  # heartbeats whose DLC is not 1: ignored
         self._lock = threading.Lock()
         self._armed_s: float | None = None
         self._rebooted: set[int] = set()
@@ -138,9 +143,11 @@ class HeartbeatWatcher:
             network.subscribe(COB_HEARTBEAT + node_id, self._on_heartbeat)
 
     def _on_heartbeat(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        if not data:
-            return
         node_id = can_id - COB_HEARTBEAT
+        if len(data) != 1:
+            with self._lock:
+                self.malformed[node_id] = self.malformed.get(node_id, 0) + 1
+            return
         now = self._clock()
         value = data[0] & 0x7F
         with self._lock:

@@ -14,6 +14,7 @@ import shutil
 import signal
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +29,7 @@ from ..config import check_run, load_profile, load_scenario
 from ..config.profile import Profile
 from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
-from ..devices.bench import Bench, BringUpError, cycle_ms_for
+from ..devices.bench import Bench, BringUpError, StopReport, cycle_ms_for
 from ..devices.epos4 import DriveError
 from ..devices.od_check import require_od_file
 from ..protocol import objects as od
@@ -324,15 +325,20 @@ def run_trial(opts: RunOptions) -> TrialResult:
     except TrialError:  # refused before anything was enabled: leave no half-made run folder behind
         refused = True
         raise
+    except Exception as exc:  # anything else before the loop took over (a malformed SDO answer, ...)
+        record["stop_reason"] = "bring_up_failed"
+        record["stop_detail"] = f"{type(exc).__name__}: {exc}"
+        (out_dir / "error.log").write_text(traceback.format_exc())
+        record["files"]["error"] = "error.log"
+        exit_code = 1
     finally:
         if opts.realtime:
             restore_normal()
         _restore_signal_handlers(previous_handlers)
         if bench is not None:
             if bench.started:  # bring-up failed half way: the drives were started, stop them
-                report = bench.safe_stop()
-                record["safe_stop"] = {"confirmed": report.confirmed, "final_state": report.final_state,
-                                       "problems": report.problems}
+                record["safe_stop"] = stop_section(bench.safe_stop())
+            record["malformed_frames"] = bench.malformed_frames()
             bench.close()
         if sim_plant is not None:
             record["sim_final"] = _sim_final_state(sim_plant)
@@ -357,8 +363,8 @@ def run_trial(opts: RunOptions) -> TrialResult:
         record["stop_path"] = outcome.stop_path
         record["sync_at_stop"] = outcome.sync_at_stop
         record["safe_stop"] = (
-            {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems}
-            if report is not None else {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"]}
+            stop_section(report) if report is not None
+            else {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"], "errors": {}}
         )
         if outcome.traceback_text and outcome.stop_reason != INTERRUPTED:
             write_error_log(record, out_dir, outcome.traceback_text)
@@ -379,6 +385,12 @@ def run_trial(opts: RunOptions) -> TrialResult:
     finally:
         claim.release()
     return TrialResult(record=record, out_dir=out_dir, exit_code=exit_code)
+
+
+def stop_section(report: StopReport) -> dict:
+    """The record's safe_stop: per node confirmed / final state / the steps that raised; all problems."""
+    return {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems,
+            "errors": report.errors}
 
 
 def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...],

@@ -13,13 +13,18 @@ OFF_STATES = {State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED
 
 
 def run_sim(tmp_path: Path, *, faults: tuple[Fault, ...] = (), ctrl: str = "open-loop", setup: str = "3wd",
-            scenario: str = "nom", duration_s: float = 2.0, fast: bool = True, wrapper=None, **kw
+            scenario: str = "nom", duration_s: float = 2.0, fast: bool = True, wrapper=None, on_plant=None, **kw
             ) -> tuple[TrialResult, object]:
     plants: list = []
+
+    def seen(plant: object) -> None:
+        plants.append(plant)
+        if on_plant is not None:
+            on_plant(plant)
     opts = RunOptions(
         setup=setup, ctrl=ctrl, scenario=scenario, plant="sim", fast=fast, duration_s=duration_s,
         out=tmp_path / "run", no_input=True, realtime=False, plots=False, faults=list(faults), sim_record=True,
-        on_plant=plants.append, controller_wrapper=wrapper, say=lambda _s: None, **kw,
+        on_plant=seen, controller_wrapper=wrapper, say=lambda _s: None, **kw,
     )
     return run_trial(opts), plants[0]
 

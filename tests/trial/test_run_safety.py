@@ -162,3 +162,44 @@ def test_second_ctrl_c_during_the_stop_disables_at_once(tmp_path, monkeypatch):
     for drive in plant.drives.values():
         assert drive.applied_torque_nm == 0.0
     assert "emergency" in " ".join(result.record["stop_path"])
+
+
+class CorruptHeartbeat:
+    """A controller wrapper that, once, makes the plant send node 6's heartbeat with a byte flipped (in the
+    last cycle, so that it is the last heartbeat the master has seen when the safe stop begins)."""
+
+    def __init__(self, inner, plants: list, t_at: float = 0.98):
+        self.inner, self.plants, self.t_at, self.sent = inner, plants, t_at, False
+        self.name = inner.name
+
+    def reset(self, batch: int = 1) -> None:
+        self.inner.reset(batch)
+
+    def update(self, m, dt_s):
+        if m.t_s >= self.t_at and not self.sent:
+            self.sent = True
+            self.plants[0].network.send_message(0x706, bytes([0x05 ^ 0x36]))  # NMT state 0x33: no such state
+        return self.inner.update(m, dt_s)
+
+
+def test_a_corrupted_frame_never_cuts_the_safe_stop(tmp_path):
+    """Seen: one corrupted heartbeat made canopen raise KeyError in the safe stop; the stop ended after
+    the first drive, with a traceback and no record.json."""
+    plants: list = []
+    result, plant = run_sim(tmp_path, duration_s=1.0, on_plant=plants.append,
+                            wrapper=lambda c: CorruptHeartbeat(c, plants))
+    rec = result.record
+    assert rec["stop_reason"] == "completed" and result.exit_code == 0
+    assert rec["safe_stop"]["errors"] == {} and all(rec["safe_stop"]["confirmed"].values())
+    assert rec["malformed_frames"] == {}  # a flipped byte keeps the length: nothing to count, nothing parsed blindly
+    assert_stopped_safely(result, plant)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_corrupt_frames_fault_ends_in_a_record_and_stopped_drives(tmp_path, seed):
+    result, plant = run_sim(tmp_path, duration_s=2.0, seed=seed,
+                            faults=(Fault(kind="corrupt-frames", at=0.3, share=0.2),))
+    rec = result.record
+    assert rec["stop_reason"] == "fault" and rec["verdict"] == "aborted" and result.exit_code == 1
+    assert "errors" in rec["safe_stop"]
+    assert_stopped_safely(result, plant)
