@@ -229,7 +229,9 @@ def _start_failure(p: PlannedTrial, exc: BaseException) -> Stop:
 def _after_trial(opts: CampaignOptions, hooks: CampaignHooks, p: PlannedTrial, t: CampaignTrial,
                  rec: TrialRecord, out: Path) -> tuple[Stop | None, bool]:
     """(stop the campaign?, run this trial again?) after a trial that wrote its record."""
-    if rec.stop_reason in RERUN_STOP_REASONS or getattr(hooks.steps, "interrupted", False):
+    # exit 130: a signal came in some phase of the trial (its safe stop too): never start another
+    if (rec.stop_reason in RERUN_STOP_REASONS or t.exit_code == 130
+            or getattr(hooks.steps, "interrupted", False)):
         return ("interrupted", f"{p.name}: stopped by the operator ({rec.stop_reason}); resume with --resume",
                 130), False
     why = needs_operator(rec)

@@ -24,6 +24,7 @@ from ..campaign.run import (
 from ..config import SETUP_NAMES, load_profile
 from ..control.factory import CONTROLLER_NAMES
 from ..report.markdown import summary_markdown
+from ..runtime.interrupts import interrupt_guard
 from ..trial.record import write_atomic
 from ..trial.records import TrialRecord
 from ..trial.steps import Prompter, StepRunner
@@ -120,7 +121,8 @@ def campaign(
         _doc, plan = prepare(opts)
         screen.eta["remaining_s"] = sum(p.duration_s for p in plan
                                         if trial_state(out / TRIALS_DIR / p.name)[0] != "finished")
-        result = run_campaign(opts, screen.hooks())
+        with interrupt_guard():  # one handler for every trial: a signal at any moment ends the campaign
+            result = run_campaign(opts, screen.hooks())
     except CampaignError as exc:
         raise UserError(str(exc), exc.exit_code) from None
     finally:

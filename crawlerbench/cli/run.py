@@ -10,8 +10,9 @@ import typer
 
 from ..config import load_profile
 from ..control.factory import CONTROLLER_NAMES
+from ..runtime.interrupts import interrupt_guard
 from ..trial.record import to_jsonable
-from ..trial.runner import RunOptions
+from ..trial.runner import RunOptions, TrialResult
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import UserError, check_choice, check_setup, console, err_console, guarded
 from .trial_options import (
@@ -30,6 +31,7 @@ from .trial_options import (
     SETUP_OPTION,
     STATION_OPTION,
     YES_OPTION,
+    print_results,
     start_trial,
 )
 
@@ -61,49 +63,54 @@ def run(
     trace_format: str = typer.Option("log", "--trace-format", help="log (candump) | blf | asc: the raw CAN trace."),
 ) -> None:
     """Run one trial with the selected controller; writes record.json, signals.csv, trace.log, plots."""
-    check_setup(setup)
-    check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
-    check_choice(plant, PLANTS, "--plant")
-    check_choice(trace_format, ("log", "blf", "asc"), "--trace-format")
-    if rate is not None and not rate > 0:
-        raise UserError(f"--rate: expected a positive number of Hz, found {rate:g}")
-    prof = load_profile(profile).doc
-    settings = bus_settings(interface, channel, bitrate, prof)
-    say_console = err_console if json_out else console
-    interactive = sys.stdin.isatty() and not no_input
+    with interrupt_guard():  # INT, TERM, HUP, QUIT from here on: the safe stop and a record (interrupts.py)
+        check_setup(setup)
+        check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
+        check_choice(plant, PLANTS, "--plant")
+        check_choice(trace_format, ("log", "blf", "asc"), "--trace-format")
+        if rate is not None and not rate > 0:
+            raise UserError(f"--rate: expected a positive number of Hz, found {rate:g}")
+        prof = load_profile(profile).doc
+        settings = bus_settings(interface, channel, bitrate, prof)
+        say_console = err_console if json_out else console
+        interactive = sys.stdin.isatty() and not no_input
 
-    def confirm(question: str) -> bool:
-        return typer.confirm(question, default=False)
+        def confirm(question: str) -> bool:
+            return typer.confirm(question, default=False)
 
-    opts = RunOptions(
-        od_file=od,
-        setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
-        rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
-        torque_nm=torque_nm, operator=operator, station=station, realtime=realtime, trace_suffix=f".{trace_format}",
-        live=sys.stdout.isatty() and not json_out,
-        confirm=confirm if interactive else None,
-        say=lambda text: say_console.print(text, markup=False, highlight=False),
-    )
-    result = start_trial(opts)
+        opts = RunOptions(
+            od_file=od,
+            setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
+            rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input,
+            yes=yes, torque_nm=torque_nm, operator=operator, station=station, realtime=realtime,
+            trace_suffix=f".{trace_format}", live=sys.stdout.isatty() and not json_out,
+            confirm=confirm if interactive else None,
+            say=lambda text: say_console.print(text, markup=False, highlight=False),
+        )
+        result = start_trial(opts)
+        print_results(lambda: _show(result, json_out))
+    raise typer.Exit(result.exit_code)
+
+
+def _show(result: TrialResult, json_out: bool) -> None:
     rec = result.record
     if json_out:
         typer.echo(json.dumps(to_jsonable(rec), indent=2))
-    else:
-        m = rec.get("metrics") or {}
-        loop = rec.get("loop", {})
+        return
+    m = rec.get("metrics") or {}
+    loop = rec.get("loop", {})
+    console.print(
+        f"[bold]{rec['verdict'].upper()}[/]  {rec['setup']} · {rec['controller']} · {rec['scenario']} on "
+        f"{rec['plant']}  stop: {rec.get('stop_reason')} {rec.get('stop_detail') or ''}".rstrip()
+    )
+    if m:
         console.print(
-            f"[bold]{rec['verdict'].upper()}[/]  {setup} · {ctrl} · {rec['scenario']} on {rec['plant']}  "
-            f"stop: {rec.get('stop_reason')} {rec.get('stop_detail') or ''}".rstrip()
+            f"distance {m.get('distance_rad', float('nan')):.3f} rad   mean |slip| "
+            f"{m.get('mean_abs_slip', float('nan')):.3f}   IAE {m.get('iae', float('nan')):.4f}   "
+            f"MEACI {m.get('meaci', float('nan')):.2f} Nm   lateness p99 {loop.get('lateness_p99_ms', 0):.3f} ms"
+            f"   overruns {loop.get('overruns', 0)}"
         )
-        if m:
-            console.print(
-                f"distance {m.get('distance_rad', float('nan')):.3f} rad   mean |slip| "
-                f"{m.get('mean_abs_slip', float('nan')):.3f}   IAE {m.get('iae', float('nan')):.4f}   "
-                f"MEACI {m.get('meaci', float('nan')):.2f} Nm   lateness p99 {loop.get('lateness_p99_ms', 0):.3f} ms"
-                f"   overruns {loop.get('overruns', 0)}"
-            )
-        console.print(f"results: {result.out_dir}")
-    raise typer.Exit(result.exit_code)
+    console.print(f"results: {result.out_dir}")
 
 
 def register(app: typer.Typer) -> None:

@@ -10,8 +10,9 @@ import typer
 
 from ..config import load_profile
 from ..control.factory import CONTROLLER_NAMES
+from ..runtime.interrupts import interrupt_guard
 from ..trial.record import to_jsonable
-from ..trial.runner import RunOptions
+from ..trial.runner import RunOptions, TrialResult
 from ..trial.steps import Prompter, StepRunner, StepsAborted
 from ..trial.verdict import describe_bounds
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
@@ -32,6 +33,7 @@ from .trial_options import (
     SETUP_OPTION,
     STATION_OPTION,
     YES_OPTION,
+    print_results,
     start_trial,
 )
 
@@ -61,41 +63,44 @@ def trial(
     od: str | None = OD_OPTION,
 ) -> None:
     """Run one scripted trial: steps before, the run, steps after; the verdict against the scenario's limits."""
-    check_setup(setup)
-    check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
-    check_choice(plant, PLANTS, "--plant")
-    prof = load_profile(profile).doc
-    settings = bus_settings(interface, channel, bitrate, prof)
-    ui = err_console if json_out else console  # --json keeps stdout for the record
-    steps = StepRunner(no_input=no_input, prompter=None if no_input else Prompter(ui),
-                       say=lambda text: ui.print(text, markup=False, highlight=False))
+    with interrupt_guard():  # INT, TERM, HUP, QUIT from here on: the safe stop and a record (interrupts.py)
+        check_setup(setup)
+        check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
+        check_choice(plant, PLANTS, "--plant")
+        prof = load_profile(profile).doc
+        settings = bus_settings(interface, channel, bitrate, prof)
+        ui = err_console if json_out else console  # --json keeps stdout for the record
+        steps = StepRunner(no_input=no_input, prompter=None if no_input else Prompter(ui),
+                           say=lambda text: ui.print(text, markup=False, highlight=False))
 
-    def confirm(question: str) -> bool:
-        return typer.confirm(question, default=False, err=json_out)
+        def confirm(question: str) -> bool:
+            return typer.confirm(question, default=False, err=json_out)
 
-    opts = RunOptions(
-        od_file=od,
-        setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
-        duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
-        operator=operator,
-        station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,
-        confirm=None if no_input else confirm, say=lambda text: ui.print(text, markup=False, highlight=False),
-        steps=steps,
-    )
-    try:
-        result = start_trial(opts)
-    except StepsAborted as exc:
-        raise UserError(f"{exc}; nothing was started or written", exc.exit_code) from None
-    except EOFError:
-        raise UserError("end of input while asking a step: pass --no-input to take the scenario's defaults; "
-                        "nothing was started or written", EXIT_INTERRUPTED) from None
-    rec = result.record
-    if json_out:
-        typer.echo(json.dumps(to_jsonable(rec), indent=2))
-    else:
-        print_verdict(rec)
-        console.print(f"results: {result.out_dir}   report: crawlerbench report {result.out_dir}", markup=False)
+        opts = RunOptions(
+            od_file=od,
+            setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
+            duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
+            operator=operator, station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,
+            confirm=None if no_input else confirm, say=lambda text: ui.print(text, markup=False, highlight=False),
+            steps=steps,
+        )
+        try:
+            result = start_trial(opts)
+        except StepsAborted as exc:
+            raise UserError(f"{exc}; nothing was started or written", exc.exit_code) from None
+        except EOFError:
+            raise UserError("end of input while asking a step: pass --no-input to take the scenario's defaults; "
+                            "nothing was started or written", EXIT_INTERRUPTED) from None
+        print_results(lambda: _show(result, json_out))
     raise typer.Exit(result.exit_code)
+
+
+def _show(result: TrialResult, json_out: bool) -> None:
+    if json_out:
+        typer.echo(json.dumps(to_jsonable(result.record), indent=2))
+        return
+    print_verdict(result.record)
+    console.print(f"results: {result.out_dir}   report: crawlerbench report {result.out_dir}", markup=False)
 
 
 def print_verdict(rec: dict) -> None:

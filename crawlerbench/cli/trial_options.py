@@ -6,6 +6,11 @@ commands only list them. ``start_trial`` maps the runner's refusals to one-line 
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Callable
+
 import typer
 
 from ..bus.open import BusOpenError
@@ -34,6 +39,16 @@ OD_OPTION = typer.Option(
     None, "--od", help="The drives' EDS/DCF (default: the profile's can.drive.od_file): the bench's assumptions are "
     "checked against it before anything is opened or enabled."
 )
+
+
+def print_results(show: Callable[[], None]) -> None:
+    """Print a finished trial's results; a reader that went away (`crawlerbench run ... | head`) changes
+    nothing: no traceback, and the exit code stays the trial's (the record is written already)."""
+    try:
+        show()
+    except (BrokenPipeError, SystemExit):  # Rich answers a broken pipe with SystemExit(1)
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing left to flush at exit
 
 
 def start_trial(opts: RunOptions) -> TrialResult:

@@ -364,6 +364,16 @@ class Bench:
             self._finish_drive(drive, drive.node_id in confirmed, report)
         return report
 
+    def release(self) -> StopReport:
+        """Bring-up ended before any drive was NMT-started: nothing moves, but a configured drive watches
+        the master's heartbeat; NMT pre-operational and 0x1016:01 = 0 on each, each on its own."""
+        report = StopReport()
+        for drive in self.drives:
+            self._attempt(report, drive.node_id, "NMT pre-operational", drive.enter_pre_operational)
+            if self._attempt(report, drive.node_id, "heartbeat consumer release", drive.release_master_watch) is False:
+                report.problems.append(f"node {drive.node_id}: heartbeat consumer 0x1016:01 not cleared")
+        return report
+
     def _disarm_watchers(self) -> None:
         self.heartbeats.disarm()
         self.emcy.drain()

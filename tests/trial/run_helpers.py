@@ -13,8 +13,8 @@ OFF_STATES = {State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED
 
 
 def run_sim(tmp_path: Path, *, faults: tuple[Fault, ...] = (), ctrl: str = "open-loop", setup: str = "3wd",
-            scenario: str = "nom", duration_s: float = 2.0, fast: bool = True, wrapper=None, on_plant=None, **kw
-            ) -> tuple[TrialResult, object]:
+            scenario: str = "nom", duration_s: float = 2.0, fast: bool = True, wrapper=None, on_plant=None,
+            plots: bool = False, **kw) -> tuple[TrialResult, object]:
     plants: list = []
 
     def seen(plant: object) -> None:
@@ -23,7 +23,7 @@ def run_sim(tmp_path: Path, *, faults: tuple[Fault, ...] = (), ctrl: str = "open
             on_plant(plant)
     opts = RunOptions(
         setup=setup, ctrl=ctrl, scenario=scenario, plant="sim", fast=fast, duration_s=duration_s,
-        out=tmp_path / "run", no_input=True, realtime=False, plots=False, faults=list(faults), sim_record=True,
+        out=tmp_path / "run", no_input=True, realtime=False, plots=plots, faults=list(faults), sim_record=True,
         on_plant=seen, controller_wrapper=wrapper, say=lambda _s: None, **kw,
     )
     return run_trial(opts), plants[0]
