@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test lint bench clean test-vcan
+.PHONY: run test lint bench clean test-vcan test-netns
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,11 @@ run: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check crawlerbench tests benchmarks
 	$(PY) -m pytest -q
+	NETNS_PYTHON=$(abspath $(PY)) bash scripts/netns-tier
+
+# the udp_multicast tier alone (a private loopback-only network namespace; skips where none can be made)
+test-netns: $(STAMP)
+	NETNS_PYTHON=$(abspath $(PY)) bash scripts/netns-tier -- -v
 
 # the vcan tier (real SocketCAN): directly if vcan0 exists or can be made, else in a VM (docs/ci.md)
 test-vcan: $(STAMP)

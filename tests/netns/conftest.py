@@ -1,0 +1,78 @@
+"""The udp_multicast tier: the simulated plant and the master in separate processes, on python-can's
+udp_multicast interface, inside a private network namespace that has only loopback.
+
+scripts/netns-tier makes the namespace (``make test`` runs it); here every test marked ``netns`` is
+skipped unless this process really is in such a namespace (its only interface is ``lo``, it is not
+the host's namespace, multicast is routed on ``lo``), so no udp_multicast frame can leave the machine.
+In the main suite (the host's namespace) they skip with that reason.
+
+One plant per namespace at a time: its sockets on the udp_multicast port see every group joined in the
+namespace. The plant process is module-wide; each test starts its own master against it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import socket
+import subprocess
+from collections.abc import Iterator
+
+import pytest
+from netns_helpers import Plant, start_plant, stop_plant
+
+REQUIRE_ENV = "CRAWLERBENCH_REQUIRE_NETNS"
+
+
+def netns_problem() -> str | None:
+    """Why udp_multicast frames must not be sent from this process (None: a private loopback-only namespace)."""
+    try:
+        names = sorted(name for _index, name in socket.if_nameindex())
+    except OSError as exc:
+        return f"cannot list the network interfaces ({exc})"
+    if names != ["lo"]:
+        return f"network interfaces {names}: udp_multicast frames could leave the machine (run scripts/netns-tier)"
+    with contextlib.suppress(OSError):
+        if os.stat("/proc/self/ns/net").st_ino == os.stat("/proc/1/ns/net").st_ino:
+            return "this is the host's network namespace (run scripts/netns-tier)"
+    try:
+        routes = subprocess.run(["ip", "route", "show", "table", "all", "224.0.0.0/4"], capture_output=True,
+                                text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"cannot read the routes ({exc})"
+    if "dev lo" not in routes:
+        return "no 224.0.0.0/4 route on lo in this namespace (scripts/netns-tier adds it)"
+    return None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    marked = [item for item in items if item.get_closest_marker("netns")]
+    if not marked:
+        return
+    problem = netns_problem()
+    if problem is None:
+        return
+    if os.environ.get(REQUIRE_ENV) == "1":
+        raise pytest.UsageError(f"{REQUIRE_ENV}=1 but: {problem}")
+    skip = pytest.mark.skip(reason=f"netns tier: {problem}")
+    for item in marked:
+        item.add_marker(skip)
+
+
+@pytest.fixture(scope="module")
+def group() -> str:
+    """A multicast group of the administratively scoped range, one per module."""
+    return f"239.{random.randint(1, 254)}.{random.randint(1, 254)}.{random.randint(1, 254)}"
+
+
+@pytest.fixture(scope="module")
+def plant(group: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Plant]:
+    """The module's plant: lock-step (each SYNC advances it one period), so timing never matters."""
+    p = start_plant(group, tmp_path_factory.mktemp("plant"), "--fast")
+    try:
+        yield p
+    finally:
+        stop_plant(p)
+
+
