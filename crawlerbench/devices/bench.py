@@ -318,7 +318,9 @@ class Bench:
             self._imu_still_cycles += 1
         imu_stale = imu.samples == 0 or self._imu_still_cycles > self._imu_stale_cycles
         if imu_stale and self.imu_required and self.running:
-            faults.append(f"IMU: no sample for {self._imu_still_cycles} cycles ({imu.age_s:.3f} s; limit "
+            # in cycles and loop time: in lock-step a cycle is one plant period, not wall time
+            faults.append(f"IMU: no sample for {self._imu_still_cycles} cycles "
+                          f"({self._imu_still_cycles * self.period_s:.3f} s of loop time; limit "
                           f"{self._imu_stale_cycles} cycles = {self.imu.stale_s:g} s)")
         return BenchMeasurement(
             t_s=now, cycle_index=self.cycle_index, torque_nm=torque, wheel_speed_rad_s=speed, wheel_angle_rad=angle,

@@ -203,3 +203,13 @@ def test_corrupt_frames_fault_ends_in_a_record_and_stopped_drives(tmp_path, seed
     assert rec["stop_reason"] == "fault" and rec["verdict"] == "aborted" and result.exit_code == 1
     assert "errors" in rec["safe_stop"]
     assert_stopped_safely(result, plant)
+
+
+def test_lock_step_imu_staleness_is_told_in_cycles_and_loop_time(tmp_path):
+    """Seen: in lock-step the staleness was printed in wall seconds (a fast plant's wall time is not its time)."""
+    import re
+
+    result, _plant = run_sim(tmp_path, duration_s=2.0, faults=(Fault(kind="imu-silence", at=0.4),))
+    found = re.search(r"IMU: no sample for (\d+) cycles \(([\d.]+) s of loop time", result.record["stop_detail"])
+    assert found, result.record["stop_detail"]
+    assert float(found.group(2)) == pytest.approx(int(found.group(1)) / 50.0, abs=1e-3)
