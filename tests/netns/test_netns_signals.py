@@ -108,7 +108,10 @@ def test_signal_at_every_phase_ends_safely_with_a_record(plant, group, tmp_path,
         assert rec["stop_reason"] == "completed" and rec["cycles"] == round(duration_s * 50), rec["stop_reason"]
         assert rec["metrics"] is not None
     if rec["stop_path"][0].startswith("no drive was started"):  # the signal came before the NMT start
-        assert phase == "bring-up" and rec["safe_stop"]["problems"] == [], rec["safe_stop"]
+        # best effort: an SDO cut by the signal may leave one drive's 0x1016:01 set (it then reports the
+        # master's silence itself, from switch-on disabled: nothing moves)
+        assert phase == "bring-up" and rec["safe_stop"]["errors"] == {}, rec["safe_stop"]
+        assert all("0x1016:01 not cleared" in p for p in rec["safe_stop"]["problems"]), rec["safe_stop"]
         assert_drives_stopped(plant, sent, disabled=False)
         return
     assert "quick stop / disable (statusword-confirmed)" in rec["stop_path"], rec["stop_path"]
