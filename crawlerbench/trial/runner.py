@@ -395,6 +395,8 @@ def _open_bench(opts: RunOptions, plan: TrialPlan, run: TrialRun) -> None:
     if run.plant_kind == "sim":
         from ..sim.plant import SimulatedPlant
 
+        _warm_model(opts, plan)
+
         run.sim_plant = SimulatedPlant(profile, opts.setup, plan.scenario, open_bus(run.master_bus), fast=opts.fast,
                                        seed=opts.seed, faults=list(opts.faults), record=opts.sim_record)
         if opts.on_plant is not None:
@@ -414,6 +416,18 @@ def _open_bench(opts: RunOptions, plan: TrialPlan, run: TrialRun) -> None:
         nodes = ", ".join(str(profile.node_id(d)) for d in profile.setup(opts.setup).driven)
         if not opts.confirm(f"Enable drives {nodes} ({opts.setup}, {opts.ctrl}) and move the crawler?"):
             raise TrialError("not confirmed by the operator; nothing was enabled", exit_code=1)
+
+
+def _warm_model(opts: RunOptions, plan: TrialPlan) -> None:
+    """Load the model's compiled kernels now, on a throw-away plant: loading them on the simulated
+    plant's first SYNC, in this process, holds the interpreter long enough for bring-up's SDO requests
+    to time out on a loaded machine."""
+    from ..model.params import plant_params
+    from ..model.plant import CrawlerPlant
+
+    with contextlib.suppress(Exception):  # only a warm-up: the real plant reports any real problem
+        CrawlerPlant(plant_params(plan.profile, opts.setup, plan.scenario), batch=1).step(
+            np.zeros((1, 3)), 1.0 / plan.rate_hz, np.ones((1, 3)))
 
 
 def _loop(opts: RunOptions, plan: TrialPlan, run: TrialRun, guard: InterruptGuard) -> LoopOutcome:
