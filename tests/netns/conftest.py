@@ -20,7 +20,7 @@ import subprocess
 from collections.abc import Iterator
 
 import pytest
-from netns_helpers import Plant, start_plant, stop_plant
+from netns_helpers import Plant, start_plant, stop_plant, warm_up
 
 REQUIRE_ENV = "CRAWLERBENCH_REQUIRE_NETNS"
 
@@ -69,8 +69,10 @@ def group() -> str:
 @pytest.fixture(scope="module")
 def plant(group: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Plant]:
     """The module's plant: lock-step (each SYNC advances it one period), so timing never matters."""
-    p = start_plant(group, tmp_path_factory.mktemp("plant"), "--fast")
+    folder = tmp_path_factory.mktemp("plant")
+    p = start_plant(group, folder, "--fast")
     try:
+        warm_up(p, group, folder)
         yield p
     finally:
         stop_plant(p)

@@ -167,3 +167,16 @@ def start_master(folder: Path, args: list[str], hold: str = "") -> Master:
     with err.open("w") as e, (folder / "master.stdout").open("w") as o:
         proc = subprocess.Popen([*CLI, *args], stdin=subprocess.DEVNULL, stdout=o, stderr=e, env=env, cwd=folder)
     return Master(proc, folder, phases, err)
+
+
+def warm_up(plant: Plant, group: str, folder: Path, attempts: int = 3) -> None:
+    """One short trial first: the plant process loads its compiled model kernels on its first SYNCs, and
+    meanwhile answers late (a bring-up then fails on a loaded machine); the tests start against a warm plant."""
+    for n in range(attempts):
+        res = subprocess.run([*CLI, "run", "--plant", "hw", "-i", "udp_multicast", "-c", group,
+                              "--yes", "--no-input", "--no-realtime", "--duration", "0.5", "--out",
+                              str(folder / f"warm-up-{n}")], stdin=subprocess.DEVNULL, capture_output=True,
+                             text=True, timeout=180)
+        if res.returncode == 0:
+            return
+    raise AssertionError(f"the warm-up trial against the plant failed {attempts} times: {res.stderr[-2000:]}")
