@@ -6,11 +6,12 @@ import errno
 
 import can
 
+from ..errors import BusError
 from .inprocess import INTERFACE, InProcessBus
 from .settings import BusSettings
 
 
-class BusOpenError(Exception):
+class BusOpenError(BusError):
     """The CAN bus cannot be opened; the message is one line naming interface, channel and cause."""
 
 

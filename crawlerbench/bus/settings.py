@@ -17,10 +17,12 @@ from typing import Any
 
 from can.util import CONFIG_FILES, cast_from_string, load_file_config
 
+from ..errors import InputError
+
 ENV_KEYS = {"interface": "CAN_INTERFACE", "channel": "CAN_CHANNEL", "bitrate": "CAN_BITRATE"}
 
 
-class BusSettingsError(ValueError):
+class BusSettingsError(InputError, ValueError):
     """A bus setting that cannot be used (bad CAN_CONFIG JSON, a non-numeric bitrate, ...)."""
 
 

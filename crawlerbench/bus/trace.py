@@ -14,10 +14,12 @@ from pathlib import Path
 
 import can
 
+from ..errors import InputError
+
 TRACE_SUFFIXES = (".log", ".blf", ".asc")
 
 
-class TraceError(ValueError):
+class TraceError(InputError, ValueError):
     """A trace path python-can cannot write (unknown suffix, unwritable directory)."""
 
 

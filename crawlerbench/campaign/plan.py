@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from ..config import load_scenario
 from ..config.scenario import Scenario
-from ..trial.record import utc_now
+from ..errors import CrawlerbenchError
 
 CAMPAIGN_FILE = "campaign.json"
 
@@ -18,12 +18,8 @@ TRIALS_DIR = "trials"
 SURFACE_ORDER = ("NOM", "S1", "S2", "other")
 
 
-class CampaignError(Exception):
+class CampaignError(CrawlerbenchError):
     """A campaign that cannot start or continue for a reason the user can fix (one line, exit code)."""
-
-    def __init__(self, message: str, exit_code: int = 2):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 @dataclass
@@ -70,5 +66,3 @@ def plan_campaign(setups: Sequence[str], ctrls: Sequence[str], scenarios: Sequen
         order = list(reversed(order)) if len(order) > 1 else order
     return plan
 
-def now_iso() -> str:
-    return utc_now()

@@ -7,12 +7,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..clock import utc_now_iso as now_iso
 from ..config import load_profile, load_scenario
 from ..trial.record import RecordLostError, RunDirError, lock_folder, write_json_atomic
 from ..trial.records import RecordFileError, TrialRecord, load_record
 from ..trial.runner import RunOptions, TrialResult, run_trial
 from .files import CampaignFile, CampaignTrial, Matrix, Session, check_inside, load_campaign_file
-from .plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial, now_iso, plan_campaign
+from .plan import CAMPAIGN_FILE, TRIALS_DIR, CampaignError, PlannedTrial, plan_campaign
 from .summary import campaign_entries, rebuild_summary
 
 RERUN_STOP_REASONS = ("interrupted", "terminated")  # stopped by the operator: not a result, run again

@@ -7,10 +7,11 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..clock import utc_now_iso as now_iso
 from ..trial.record import write_json_atomic
 from ..trial.records import RecordFileError, TrialRecord, load_record
 from .files import CampaignFile, check_inside, load_campaign_file
-from .plan import CAMPAIGN_FILE, CampaignError, now_iso
+from .plan import CAMPAIGN_FILE, CampaignError
 
 # Table 7's |λ̄|, dist, IAE, MEACI in the paper's units (trial/metrics.py: Eq. 42 as printed, Eq. 41 in units of
 # the nominal torque), so the paper's number stands beside ours only where the units agree

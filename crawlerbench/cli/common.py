@@ -11,14 +11,15 @@ from typing import Any, NoReturn, TypeVar
 import typer
 from rich.console import Console
 
-from ..bus.open import BusOpenError
-from ..config import SETUP_NAMES, ConfigError
+from ..config import SETUP_NAMES
+from ..errors import CrawlerbenchError, ExitCode
 
-EXIT_OK = 0
-EXIT_FAIL = 1  # a verdict failed, or a probe did not find every node
-EXIT_USAGE = 2  # bad input: YAML, CLI options
-EXIT_BUS = 3  # the CAN bus cannot be opened
-EXIT_INTERRUPTED = 130
+# the names commands use; the codes themselves live in errors.ExitCode
+EXIT_OK = ExitCode.OK
+EXIT_FAIL = ExitCode.FAIL
+EXIT_USAGE = ExitCode.USAGE
+EXIT_BUS = ExitCode.BUS
+EXIT_INTERRUPTED = ExitCode.INTERRUPTED
 
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 console = Console(highlight=False)
@@ -26,12 +27,8 @@ console = Console(highlight=False)
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-class UserError(Exception):
+class UserError(CrawlerbenchError):
     """A mistake the user can fix (an option, a file); shown as one line, never a traceback."""
-
-    def __init__(self, message: str, exit_code: int = EXIT_USAGE):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 def fail(message: str, exit_code: int = EXIT_USAGE) -> NoReturn:
@@ -40,22 +37,16 @@ def fail(message: str, exit_code: int = EXIT_USAGE) -> NoReturn:
 
 
 def guarded(fn: F) -> F:
-    """Turn user mistakes into one-line errors with the right exit code."""
+    """Turn every ``CrawlerbenchError`` into its one-line message(s) and its exit code (the one place)."""
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return fn(*args, **kwargs)
-        except ConfigError as exc:
-            for line in exc.problems:
+        except CrawlerbenchError as exc:
+            for line in exc.lines():
                 err_console.print(f"error: {line}", markup=False)
-            raise typer.Exit(EXIT_USAGE) from None
-        except UserError as exc:
-            err_console.print(f"error: {exc}", markup=False)
             raise typer.Exit(exc.exit_code) from None
-        except BusOpenError as exc:
-            err_console.print(f"error: {exc}", markup=False)
-            raise typer.Exit(EXIT_BUS) from None
         except KeyboardInterrupt:
             err_console.print("interrupted", markup=False)
             raise typer.Exit(EXIT_INTERRUPTED) from None

@@ -20,6 +20,22 @@ def _wheels(value: str) -> tuple[int, ...]:
     return choices[value]
 
 
+def _print_fits(fits: dict) -> None:
+    """Each wheel's parameters with their uncertainty and the identifiable quantities, one block per wheel."""
+    for f in fits.values():
+        b, c, d, e = f.params
+        s = f.std
+        console.print(f"[bold]wheel {f.wheel}[/] ({f.n_points} points, {f.n_runs} run(s)): R² = {f.r2:.3f}")
+        console.print(f"  B {b:.4g} ± {s[0]:.2g}   C {c:.4g} ± {s[1]:.2g}   D {d:.4g} ± {s[2]:.2g}   "
+                      f"E {e:.4g} ± {s[3]:.2g}")
+        stiff = (f"{f.slip_stiffness:.4g} ± {f.slip_stiffness_std:.2g}" if f.stiffness_resolved
+                 else f">= {f.stiffness_lower_bound:.3g} (not resolved)")
+        lo, hi = f.peak_slip_range
+        console.print(f"  slip stiffness B·C·D {stiff}   peak μ {f.peak_mu:.4g} ± {f.peak_mu_std:.2g}   "
+                      f"{'peak' if f.peak_kind == 'interior' else 'knee (saturating)'} slip "
+                      f"{f.peak_slip:.4g} ± {f.peak_slip_std:.2g} (μ within 1 % of the peak on {lo:.3g}..{hi:.3g})")
+
+
 @guarded
 def fit(
     run_dirs: list[str] = typer.Argument(..., help="run directories written by `crawlerbench run`"),
@@ -67,18 +83,7 @@ def fit(
             "notes": notes, "warnings": warnings, "plot": str(plot_path), "fragment": str(out_path) if out else None,
         }), indent=2))
         return
-    for f in fits.values():
-        b, c, d, e = f.params
-        s = f.std
-        console.print(f"[bold]wheel {f.wheel}[/] ({f.n_points} points, {f.n_runs} run(s)): R² = {f.r2:.3f}")
-        console.print(f"  B {b:.4g} ± {s[0]:.2g}   C {c:.4g} ± {s[1]:.2g}   D {d:.4g} ± {s[2]:.2g}   "
-                      f"E {e:.4g} ± {s[3]:.2g}")
-        stiff = (f"{f.slip_stiffness:.4g} ± {f.slip_stiffness_std:.2g}" if f.stiffness_resolved
-                 else f">= {f.stiffness_lower_bound:.3g} (not resolved)")
-        lo, hi = f.peak_slip_range
-        console.print(f"  slip stiffness B·C·D {stiff}   peak μ {f.peak_mu:.4g} ± {f.peak_mu_std:.2g}   "
-                      f"{'peak' if f.peak_kind == 'interior' else 'knee (saturating)'} slip "
-                      f"{f.peak_slip:.4g} ± {f.peak_slip_std:.2g} (μ within 1 % of the peak on {lo:.3g}..{hi:.3g})")
+    _print_fits(fits)
     for line in notes + warnings:
         err_console.print(f"warning: {line}", markup=False)
     console.print(f"plot: {plot_path}" + (f"   fragment: {out_path}" if out_path else ""))

@@ -22,7 +22,7 @@ def report(
         data = load(folder)
     except ReportError as exc:
         raise UserError(str(exc)) from None
-    verdicts = [(e.record or {}).get("verdict", "not run") for e in data.entries]
+    verdicts = [e.record.verdict if e.record is not None else "not run" for e in data.entries]
     passed = sum(1 for v in verdicts if v == "pass")
     console.print(f"{data.kind} report: {passed}/{len(verdicts)} trial(s) passed")
     for o in (data.summary or {}).get("orderings", []):

@@ -16,6 +16,23 @@ from ..trial.simulate import simulate
 from .common import UserError, check_choice, check_positive, check_setup, console, guarded
 
 
+def _fmt(x: object, unit: str = "") -> str:
+    return "n/a" if x is None else f"{x:.4g}{unit}"
+
+
+def _print_summary(record: dict, meta: dict, wall_s: float) -> None:
+    """The Section 8 metrics of one model-only run, one line each."""
+    md = record["metrics"]
+    console.print(f"[bold]sim[/] {record['setup']} / {record['ctrl']} / {record['scenario']}: "
+                  f"{meta['duration_s']:g} s at {meta['rate_hz']:g} Hz, seed {record['seed']} ({wall_s:.2f} s wall)")
+    console.print(f"  distance       {_fmt(md['distance_rad'], ' rad')}")
+    console.print(f"  mean |slip|    {_fmt(md['mean_abs_slip'])}   per wheel "
+                  + ", ".join(_fmt(v) for v in md["per_wheel"]["mean_abs_slip"]))
+    console.print(f"  IAE            {_fmt(md['iae'], ' rad/s')}")
+    console.print(f"  MEACI          {_fmt(md['meaci'], ' Nm')}")
+    console.print(f"  energy / rad   {_fmt(md['energy_per_rad'], ' J/rad')}")
+
+
 @guarded
 def sim(
     setup: str = typer.Option("3wd", "--setup", help="1wd, 2wd or 3wd"),
@@ -77,20 +94,7 @@ def sim(
     if as_json:
         typer.echo(json.dumps(record, indent=2))
         return
-    md = record["metrics"]
-    assert isinstance(md, dict)
-
-    def fmt(x: object, unit: str = "") -> str:
-        return "n/a" if x is None else f"{x:.4g}{unit}"
-
-    console.print(f"[bold]sim[/] {setup} / {ctrl} / {scen.doc.name}: {result.meta['duration_s']:g} s at "
-                  f"{result.meta['rate_hz']:g} Hz, seed {seed} ({wall_s:.2f} s wall)")
-    console.print(f"  distance       {fmt(md['distance_rad'], ' rad')}")
-    console.print(f"  mean |slip|    {fmt(md['mean_abs_slip'])}   per wheel "
-                  + ", ".join(fmt(v) for v in md["per_wheel"]["mean_abs_slip"]))  # type: ignore[index]
-    console.print(f"  IAE            {fmt(md['iae'], ' rad/s')}")
-    console.print(f"  MEACI          {fmt(md['meaci'], ' Nm')}")
-    console.print(f"  energy / rad   {fmt(md['energy_per_rad'], ' J/rad')}")
+    _print_summary(record, result.meta, wall_s)
 
 
 def register(app: typer.Typer) -> None:

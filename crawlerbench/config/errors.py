@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from ..errors import InputError
 
-class ConfigError(Exception):
+
+class ConfigError(InputError):
     """A profile or scenario that cannot be used.
 
     ``problems`` holds one ``FILE: path.to.field: expected ..., found ...`` line per problem, so the
@@ -13,3 +15,6 @@ class ConfigError(Exception):
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
         super().__init__("\n".join(self.problems))
+
+    def lines(self) -> list[str]:
+        return list(self.problems)

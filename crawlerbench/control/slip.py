@@ -64,11 +64,11 @@ def smooth_slip(
     a: float,
     speed_floor_m_s: float,
 ) -> SlipState:
-    """Eqs. 15-16 in the driving frame, guarded at standstill, with κ = 1/(dλ̄/dx).
+    """Eqs. 15-16 in the driving frame with κ = 1/(dλ̄/dx), from the compiled kernel.
 
-    d = sign(v) once the crawler moves (|v| >= floor), else the wheel's direction: a wheel spinning
-    under a crawler at rest reads slip → 1, not a division by zero. λ̄ is clipped to [−1, 1]
-    (Eq. 12's range for wheels that do not turn backwards under the crawler).
+    The same guard as model.traction.smooth_slip_frame (the driving frame follows the wheel while the
+    crawler is at rest; both slower than the floor read 0); tests/model/test_model_traction.py holds
+    the two to each other and to Eq. 12.
     """
     from . import kernels
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import enum
 
+from ..errors import BusError
 from ..protocol.cia402 import (
     CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
@@ -79,7 +80,7 @@ _ENABLE_PATH = {
 }
 
 
-class Cia402Timeout(Exception):
+class Cia402Timeout(BusError):
     """A drive stayed in one state longer than the transition timeout while a goal was pending."""
 
 

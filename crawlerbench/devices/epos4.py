@@ -19,6 +19,7 @@ import canopen
 from canopen.sdo.exceptions import SdoError
 
 from ..config.profile import Profile
+from ..errors import BusError
 from ..protocol import cobid, nmt, pdo
 from ..protocol import objects as od
 from .cia402 import SW_TARGET_FOLLOWED, Cia402Machine, Goal, State
@@ -28,7 +29,7 @@ _RPDO1, _TPDO1, _TPDO2 = pdo.RPDO1_STRUCT, pdo.TPDO1_STRUCT, pdo.TPDO2_STRUCT
 _U8, _I8, _U16, _I16, _U32 = (struct.Struct(f) for f in ("<B", "<b", "<H", "<h", "<I"))
 
 
-class DriveError(Exception):
+class DriveError(BusError):
     """A drive that cannot be set up (SDO timeout or abort); the message names node, object and cause."""
 
 

@@ -62,10 +62,6 @@ def _to_unit(rate_rad_s: float, unit: str) -> float:
     return math.degrees(rate_rad_s) if unit == "deg_s" else rate_rad_s
 
 
-def _from_unit(value: float, unit: str) -> float:
-    return math.radians(value) if unit == "deg_s" else value
-
-
 def _value_bytes(framing: ImuFraming, rate_rad_s: float) -> bytes:
     code, _size, is_int = _DTYPES[framing.dtype]
     raw = _to_unit(framing.sign * (rate_rad_s + framing.bias_rad_s), framing.unit) / framing.scale

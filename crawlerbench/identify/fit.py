@@ -289,45 +289,48 @@ def _delta_std(params: np.ndarray, cov: np.ndarray, lambda_max: float) -> np.nda
     return np.sqrt(np.maximum(var, 0.0))
 
 
-def fit_wheel(data: WheelData, opts: FitOptions | None = None) -> WheelFit:
-    """Robust bounded fit of one wheel's (λ, μ) points."""
-    opts = opts or FitOptions()
-    slip, mu = data.slip, data.mu
-    if slip.size < 8:
-        raise ValueError(f"wheel {data.wheel}: only {slip.size} usable samples (moving, driven): expected at least 8")
+def _sigma_eff(p: np.ndarray, data: WheelData, opts: FitOptions) -> np.ndarray:
+    """Effective-variance sigma: μ scatter plus the slip error mapped through the curve's slope."""
+    _, slope = mu_and_slope_of(p, data.slip)
+    return np.sqrt(opts.mu_noise**2 + (slope * data.slip_std) ** 2)
 
-    def sigma_eff(p: np.ndarray) -> np.ndarray:
-        """Effective-variance sigma: μ scatter plus the slip error mapped through the curve's slope."""
-        _, slope = mu_and_slope_of(p, slip)
-        return np.sqrt(opts.mu_noise**2 + (slope * data.slip_std) ** 2)
 
-    def resid(p: np.ndarray) -> np.ndarray:
-        """Robustified normalised residuals plus the log-σ term of the Gaussian likelihood.
+def _residuals(p: np.ndarray, data: WheelData, opts: FitOptions) -> np.ndarray:
+    """Robustified normalised residuals plus the log-σ term of the Gaussian likelihood.
 
-        Without the log-σ term the effective variance could be inflated at will (a needle-steep curve
-        makes every slope large); with it the cost is the negative log-likelihood, and the soft-L1
-        loss is applied to the data residuals only, as sign(z)·sqrt(ρ(z²)).
-        """
-        sig = sigma_eff(p)
-        z = (mu_of(p, slip) - mu) / sig
-        f = opts.f_scale
-        robust = np.sign(z) * f * np.sqrt(2.0 * (np.sqrt(1.0 + (z / f) ** 2) - 1.0))
-        return np.concatenate([robust, np.sqrt(2.0 * np.log(sig / opts.mu_noise))])
+    Without the log-σ term the effective variance could be inflated at will (a needle-steep curve
+    makes every slope large); with it the cost is the negative log-likelihood, and the soft-L1
+    loss is applied to the data residuals only, as sign(z)·sqrt(ρ(z²)).
+    """
+    sig = _sigma_eff(p, data, opts)
+    z = (mu_of(p, data.slip) - data.mu) / sig
+    f = opts.f_scale
+    robust = np.sign(z) * f * np.sqrt(2.0 * (np.sqrt(1.0 + (z / f) ** 2) - 1.0))
+    return np.concatenate([robust, np.sqrt(2.0 * np.log(sig / opts.mu_noise))])
 
-    guess = float(np.percentile(np.abs(mu), 95))
-    # A needle peak inside the noisy steep region costs almost nothing (the effective sigma is huge there):
-    # among the starts, prefer solutions whose peak the data support (within ENVELOPE_SHARE of the data's
-    # largest |μ|), and take the unsupported best only when no start gives a supported one.
-    envelope = (1.0 + ENVELOPE_SHARE) * float(np.percentile(np.abs(mu), 99.5)) + 3.0 * opts.mu_noise
+
+def _solve(data: WheelData, opts: FitOptions) -> tuple[np.ndarray, float]:
+    """(best parameters, the data's μ envelope) over the multi-start bounded fits.
+
+    A needle peak inside the noisy steep region costs almost nothing (the effective sigma is huge there):
+    among the starts, prefer solutions whose peak the data support (within ENVELOPE_SHARE of the data's
+    largest |μ|), and take the unsupported best only when no start gives a supported one.
+    """
+    guess = float(np.percentile(np.abs(data.mu), 95))
+    envelope = (1.0 + ENVELOPE_SHARE) * float(np.percentile(np.abs(data.mu), 99.5)) + 3.0 * opts.mu_noise
     supported, unsupported = [], []
     for x0 in _starts(guess):
         x0 = np.clip(x0, LOWER + 1e-9, UPPER - 1e-9)
-        res = least_squares(resid, x0, bounds=(LOWER, UPPER), x_scale="jac", max_nfev=600)
+        res = least_squares(_residuals, x0, bounds=(LOWER, UPPER), x_scale="jac", max_nfev=600, args=(data, opts))
         peak = identifiable_quantities(res.x, opts.lambda_max)[1]
         (supported if peak <= envelope else unsupported).append(res)
-    final = min(supported or unsupported, key=lambda r: r.cost)
-    p = final.x
-    sig = sigma_eff(p)
+    return min(supported or unsupported, key=lambda r: r.cost).x, envelope
+
+
+def _covariance(p: np.ndarray, data: WheelData, opts: FitOptions) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """(covariance, standard deviations, weighted R², weights) of the robust fit at ``p``."""
+    slip, mu = data.slip, data.mu
+    sig = _sigma_eff(p, data, opts)
     r = mu_of(p, slip) - mu
     z = r / sig
     robust = _soft_l1_weight(z, opts.f_scale)
@@ -341,45 +344,80 @@ def fit_wheel(data: WheelData, opts: FitOptions | None = None) -> WheelFit:
     ss_res = float(np.sum(weight * r**2))
     ss_tot = float(np.sum(weight * (mu - mean_w) ** 2))
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else float("nan")
-    stiff, peak_mu, peak_slip, kind = identifiable_quantities(p, opts.lambda_max)
-    q_std = _delta_std(p, cov, opts.lambda_max)
+    return cov, std, r2, weight
+
+
+@dataclass(frozen=True)
+class _PeakCheck:
+    """Whether the data resolve the curve's rise and pass its peak."""
+
+    lam_half: float
+    resolution: float
+    resolved: bool
+    k_min: float
+    threshold: float
+    beyond: int
+    passes: bool
+    max_abs: float
+
+
+def _peak_check(p: np.ndarray, data: WheelData, opts: FitOptions, peak_mu: float, peak_slip: float
+                ) -> tuple[_PeakCheck, float, float]:
     lam_half, flat_lo, flat_hi = peak_region(p, peak_mu, opts.lambda_max)
     resolution = float(np.median(data.slip_std))
-    resolved = lam_half >= RESOLUTION_SIGMAS * resolution
-    k_min = 0.5 * peak_mu / (RESOLUTION_SIGMAS * resolution)
     threshold = max(PEAK_PASS_FACTOR * peak_slip, peak_slip + PEAK_PASS_SIGMAS * resolution)
-    beyond = int(np.sum(np.abs(slip) > threshold))
-    passes = beyond >= MIN_BEYOND_PEAK
-    max_abs = float(np.max(np.abs(slip)))
+    beyond = int(np.sum(np.abs(data.slip) > threshold))
+    check = _PeakCheck(lam_half=lam_half, resolution=resolution, resolved=lam_half >= RESOLUTION_SIGMAS * resolution,
+                       k_min=0.5 * peak_mu / (RESOLUTION_SIGMAS * resolution), threshold=threshold, beyond=beyond,
+                       passes=beyond >= MIN_BEYOND_PEAK, max_abs=float(np.max(np.abs(data.slip))))
+    return check, flat_lo, flat_hi
+
+
+def _fit_warnings(data: WheelData, p: np.ndarray, peak_mu: float, peak_slip: float, envelope: float,
+                  pc: _PeakCheck) -> list[str]:
     warnings: list[str] = []
-    if not passes:
+    if not pc.passes:
         warnings.append(
-            f"wheel {data.wheel}: the data never passes the peak (max |slip| {max_abs:.3g}, fitted peak slip "
-            f"{peak_slip:.3g}, {beyond} samples beyond {threshold:.3g}): B, C, E and the peak are "
+            f"wheel {data.wheel}: the data never passes the peak (max |slip| {pc.max_abs:.3g}, fitted peak slip "
+            f"{peak_slip:.3g}, {pc.beyond} samples beyond {pc.threshold:.3g}): B, C, E and the peak are "
             "extrapolated; trust at most the slip stiffness"
         )
     if peak_mu > envelope:
         warnings.append(f"wheel {data.wheel}: the fitted peak μ {peak_mu:.3g} lies above every measured |μ| "
                         f"(envelope {envelope:.3g}): the peak is not supported by the data")
-    if not resolved:
+    if not pc.resolved:
         warnings.append(
-            f"wheel {data.wheel}: the curve rises to half its peak within the slip noise (at |slip| {lam_half:.3g} < "
-            f"{RESOLUTION_SIGMAS:g} x {resolution:.2g}): the slip stiffness is not resolved, only bounded below "
-            f"(B·C·D >= {k_min:.3g}); faster crawling or a less noisy rate sensor resolves it"
+            f"wheel {data.wheel}: the curve rises to half its peak within the slip noise (at |slip| {pc.lam_half:.3g} "
+            f"< {RESOLUTION_SIGMAS:g} x {pc.resolution:.2g}): the slip stiffness is not resolved, only bounded "
+            f"below (B·C·D >= {pc.k_min:.3g}); faster crawling or a less noisy rate sensor resolves it"
         )
     at_bound = [n for n, v, lo, hi in zip(PARAM_NAMES, p, LOWER, UPPER, strict=True)
                 if math.isclose(v, lo, rel_tol=1e-6, abs_tol=1e-9) or math.isclose(v, hi, rel_tol=1e-6)]
     if at_bound:
         warnings.append(f"wheel {data.wheel}: {', '.join(at_bound)} at its bound: that parameter is not "
                         "determined by the data")
+    return warnings
+
+
+def fit_wheel(data: WheelData, opts: FitOptions | None = None) -> WheelFit:
+    """Robust bounded fit of one wheel's (λ, μ) points."""
+    opts = opts or FitOptions()
+    if data.slip.size < 8:
+        raise ValueError(f"wheel {data.wheel}: only {data.slip.size} usable samples (moving, driven): "
+                         "expected at least 8")
+    p, envelope = _solve(data, opts)
+    cov, std, r2, weight = _covariance(p, data, opts)
+    stiff, peak_mu, peak_slip, kind = identifiable_quantities(p, opts.lambda_max)
+    q_std = _delta_std(p, cov, opts.lambda_max)
+    pc, flat_lo, flat_hi = _peak_check(p, data, opts, peak_mu, peak_slip)
     return WheelFit(
-        wheel=data.wheel, params=p, std=std, cov=cov, r2=r2, n_points=int(slip.size),
+        wheel=data.wheel, params=p, std=std, cov=cov, r2=r2, n_points=int(data.slip.size),
         n_runs=int(np.unique(data.run_index).size), slip_stiffness=stiff, slip_stiffness_std=float(q_std[0]),
         peak_mu=peak_mu, peak_mu_std=float(q_std[1]), peak_slip=peak_slip, peak_slip_std=float(q_std[2]),
-        peak_kind=kind, peak_slip_range=(flat_lo, flat_hi), slip_resolution=resolution,
-        stiffness_resolved=bool(resolved), stiffness_lower_bound=float(k_min), passes_peak=passes,
-        max_abs_slip=max_abs, data=data, weight=weight,
-        warnings=warnings,
+        peak_kind=kind, peak_slip_range=(flat_lo, flat_hi), slip_resolution=pc.resolution,
+        stiffness_resolved=bool(pc.resolved), stiffness_lower_bound=float(pc.k_min), passes_peak=pc.passes,
+        max_abs_slip=pc.max_abs, data=data, weight=weight,
+        warnings=_fit_warnings(data, p, peak_mu, peak_slip, envelope, pc),
     )
 
 

@@ -15,8 +15,10 @@ from pathlib import Path
 
 import can
 
+from ..errors import InputError
 
-class TraceReadError(ValueError):
+
+class TraceReadError(InputError, ValueError):
     """A trace python-can cannot read; one line naming the file and the cause."""
 
 

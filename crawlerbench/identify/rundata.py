@@ -6,7 +6,6 @@ commands can show it without a traceback.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import ConfigError, Profile, Scenario, load_profile, load_scenario
+from ..errors import InputError
 from ..model.params import PlantParams, plant_params
 from ..model.surface import SurfaceSchedule
 from ..runtime.signals import SIGNAL_COLUMNS
@@ -21,7 +21,7 @@ from ..runtime.signals import SIGNAL_COLUMNS
 MIN_ROWS = 10  # fewer cycles than this is no data to identify or validate anything from
 
 
-class RunDataError(ValueError):
+class RunDataError(InputError, ValueError):
     """A run directory that cannot be used; the message is one line."""
 
 
@@ -59,10 +59,6 @@ class RunData:
         """The scenario's surface scale ξ (n, 3) at the logged times and angles."""
         sched = SurfaceSchedule.from_surfaces([self.scenario.surface])
         return np.stack([sched.evaluate(float(t), np.array([th]))[0] for t, th in zip(t_s, theta_rad, strict=True)])
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _load_doc(entry: object, fallback_name: object, kind: str, run: Path, warnings: list[str]):

@@ -64,25 +64,56 @@ def slip_ratio(
     return np.clip((w - v) / den, -SLIP_LIMIT, SLIP_LIMIT)
 
 
-def smooth_slip(
-    wheel_speed_m_s: np.ndarray, contact_speed_m_s: np.ndarray, a: float, speed_floor_m_s: float
-) -> np.ndarray:
-    """The controller's sigmoid slip (Eqs. 15-16) in the driving frame d = sign(v) (Eq. 39).
+@dataclass(frozen=True)
+class SmoothSlip:
+    """The smooth slip (Eqs. 15-16) in the driving frame and what the slip law needs from it, (B, 3).
 
-    σ = 1/(1 + exp(−a(x − 1))) with x = R_w·ω/v, λ̄ = (R_w·ω − v)/(σ·R_w·ω + (1 − σ)·v). Speeds are
-    taken in the driving direction so v_e = |v| ≥ floor (the guard); the result carries the sign of
-    the traction it implies, like Eq. 12, and is clipped to [−1, 1].
+    ``direction`` is d of Eq. 39: sign(v) once the crawler moves faster than the floor, else the
+    wheel's own direction (a wheel spinning under a crawler at rest slips in the way it turns).
+    ``moving`` is False where neither wheel nor crawler is faster than the floor: there the slip
+    carries no information and is 0, as Eq. 12 is at steady state.
     """
-    w = np.asarray(wheel_speed_m_s, dtype=float)
-    v = np.asarray(contact_speed_m_s, dtype=float)
-    d = np.where(v >= 0.0, 1.0, -1.0)
-    v_e = np.maximum(np.abs(v), speed_floor_m_s)
+
+    slip: np.ndarray  # λ̄ in the driving frame, clipped to [-1, 1]
+    direction: np.ndarray
+    x: np.ndarray  # R_w·ω_e / v_e
+    sigma: np.ndarray
+    wheel_speed_m_s: np.ndarray  # ω_e·R_w = d·R_w·ω
+    contact_speed_m_s: np.ndarray  # v_e = max(d·v, floor)
+    moving: np.ndarray
+
+
+def smooth_slip_frame(
+    wheel_speed_m_s: np.ndarray, contact_speed_m_s: np.ndarray, a: float, speed_floor_m_s: float
+) -> SmoothSlip:
+    """Eqs. 15-16 in the driving frame, guarded at standstill (model.md §4).
+
+    σ = 1/(1 + exp(−a(x − 1))), x = R_w·ω_e/v_e, λ̄ = (R_w·ω_e − v_e)/(σ·R_w·ω_e + (1 − σ)·v_e). The
+    guard keeps the sign of Eq. 12 near standstill: the driving frame follows the wheel while the
+    crawler is at rest, and a wheel and crawler both slower than the floor read 0, not the −1 that
+    substituting the floor for v alone would give.
+    """
+    w, v = np.broadcast_arrays(np.asarray(wheel_speed_m_s, dtype=float), np.asarray(contact_speed_m_s, dtype=float))
+    crawler_moves = np.abs(v) >= speed_floor_m_s
+    d = np.where(crawler_moves, np.where(v < 0, -1.0, 1.0), np.where(w < 0, -1.0, 1.0))
+    v_e = np.maximum(d * v, speed_floor_m_s)
     w_e = d * w
+    moving = crawler_moves | (np.abs(w) >= speed_floor_m_s)
     x = w_e / v_e
     sigma = 0.5 * (1.0 + np.tanh(0.5 * a * (x - 1.0)))  # the logistic function, overflow-free
     den = sigma * w_e + (1.0 - sigma) * v_e
-    den = np.where(np.abs(den) < speed_floor_m_s, np.copysign(speed_floor_m_s, den + 0.0), den)
-    return d * np.clip((w_e - v_e) / den, -SLIP_LIMIT, SLIP_LIMIT)
+    den = np.where(np.abs(den) < 1e-12, 1e-12, den)
+    slip = np.where(moving, np.clip((w_e - v_e) / den, -SLIP_LIMIT, SLIP_LIMIT), 0.0)
+    return SmoothSlip(slip=slip, direction=d, x=x, sigma=sigma, wheel_speed_m_s=w_e, contact_speed_m_s=v_e,
+                      moving=moving)
+
+
+def smooth_slip(
+    wheel_speed_m_s: np.ndarray, contact_speed_m_s: np.ndarray, a: float, speed_floor_m_s: float
+) -> np.ndarray:
+    """The controller's smooth slip (Eqs. 15-16) signed like Eq. 12: d·λ̄, the traction's direction."""
+    frame = smooth_slip_frame(wheel_speed_m_s, contact_speed_m_s, a, speed_floor_m_s)
+    return frame.direction * frame.slip
 
 
 def traction_force_n(mf: MagicFormula, slip: np.ndarray, normal_n: np.ndarray, xi: np.ndarray) -> np.ndarray:

@@ -128,19 +128,8 @@ def _where(index: int, msg: Any) -> str:
     return f"frame #{index} (t={float(msg.timestamp):.6f} s)"
 
 
-def check_trace(messages: Iterable[Any], plan: TracePlan) -> list[str]:
-    """Every way ``messages`` departs from ``plan``, as readable sentences; [] when it conforms."""
-    violations: list[str] = []
-    listing = _Listing(violations)
-    expected = plan.expected()
-    planned = plan.planned()
-    seen: Counter[int] = Counter()
-    sync_times: list[float] = []
-    cycle: Counter[int] = Counter()  # planned PDO ids seen since the last SYNC
-    cycle_start: float | None = None
-    frames = list(enumerate(messages))
-    if not frames:
-        return ["the trace is empty"]
+def _check_order(frames: list[tuple[int, Any]], plan: TracePlan, listing: _Listing) -> None:
+    """Frames recorded out of timestamp order by more than the plan's reorder tolerance."""
     latest: float | None = None
     for i, msg in frames:
         t = float(msg.timestamp)
@@ -151,84 +140,115 @@ def check_trace(messages: Iterable[Any], plan: TracePlan) -> list[str]:
                 f"(tolerance {plan.reorder_tolerance_s * 1e3:.3f} ms)",
             )
         latest = t if latest is None else max(latest, t)
-    # wire order: the kernel's timestamps (stable for equal times), "frame #i" keeps the recorded index
-    frames.sort(key=lambda im: (float(im[1].timestamp), im[0]))
 
-    def close_cycle(end_index: int) -> None:
-        for n in plan.node_ids:
-            for base, name in ((COB_TPDO1, "TPDO1"), (COB_TPDO2, "TPDO2")):
-                k = cycle[base + n]
-                if k != 1:
-                    listing.add(
-                        "per-cycle",
-                        f"SYNC cycle starting t={cycle_start:.6f} s (ending before frame #{end_index}): "
-                        f"{name} of node {n} (0x{base + n:03X}) seen {k} times, expected exactly once",
-                    )
-            k = cycle[COB_RPDO1 + n]
-            if k > 1:
+
+def _close_cycle(plan: TracePlan, cycle: Counter[int], cycle_start: float, end_index: int,
+                 listing: _Listing) -> None:
+    """One SYNC cycle's PDO counts: each TPDO exactly once, RPDO1 at most once."""
+    for n in plan.node_ids:
+        for base, name in ((COB_TPDO1, "TPDO1"), (COB_TPDO2, "TPDO2")):
+            k = cycle[base + n]
+            if k != 1:
                 listing.add(
                     "per-cycle",
-                    f"SYNC cycle starting t={cycle_start:.6f} s: RPDO1 of node {n} (0x{COB_RPDO1 + n:03X}) "
-                    f"seen {k} times, expected at most once",
+                    f"SYNC cycle starting t={cycle_start:.6f} s (ending before frame #{end_index}): "
+                    f"{name} of node {n} (0x{base + n:03X}) seen {k} times, expected exactly once",
                 )
+        k = cycle[COB_RPDO1 + n]
+        if k > 1:
+            listing.add(
+                "per-cycle",
+                f"SYNC cycle starting t={cycle_start:.6f} s: RPDO1 of node {n} (0x{COB_RPDO1 + n:03X}) "
+                f"seen {k} times, expected at most once",
+            )
 
+
+def _frame_problem(i: int, msg: Any, expected: dict[int, tuple[str, int | None]]) -> tuple[str, str] | None:
+    """(kind, sentence) when a frame is not one the plan allows at all."""
+    cob = int(msg.arbitration_id)
+    if getattr(msg, "is_error_frame", False):
+        return "error-frame", f"{_where(i, msg)}: error frame on the bus"
+    if msg.is_extended_id:
+        return "id", f"{_where(i, msg)}: extended (29-bit) id 0x{cob:08X}; CANopen uses 11-bit COB-IDs"
+    if getattr(msg, "is_remote_frame", False):
+        return "rtr", f"{_where(i, msg)}: remote frame at 0x{cob:03X}; the plan has none"
+    if cob not in expected:
+        return "id", f"{_where(i, msg)}: unexpected COB-ID 0x{cob:03X} (DLC {msg.dlc}); not in the plan"
+    return None
+
+
+def _check_frames(frames: list[tuple[int, Any]], plan: TracePlan, listing: _Listing
+                  ) -> tuple[Counter[int], list[float]]:
+    """Ids, DLCs and per-SYNC-cycle PDO counts in wire order; returns (frames seen per id, SYNC times)."""
+    expected = plan.expected()
+    seen: Counter[int] = Counter()
+    sync_times: list[float] = []
+    cycle: Counter[int] = Counter()  # planned PDO ids seen since the last SYNC
+    cycle_start: float | None = None
     for i, msg in frames:
-        t = float(msg.timestamp)
-        if getattr(msg, "is_error_frame", False):
-            listing.add("error-frame", f"{_where(i, msg)}: error frame on the bus")
+        problem = _frame_problem(i, msg, expected)
+        if problem is not None:
+            listing.add(*problem)
             continue
         cob = int(msg.arbitration_id)
-        if msg.is_extended_id:
-            listing.add("id", f"{_where(i, msg)}: extended (29-bit) id 0x{cob:08X}; CANopen uses 11-bit COB-IDs")
-            continue
-        if getattr(msg, "is_remote_frame", False):
-            listing.add("rtr", f"{_where(i, msg)}: remote frame at 0x{cob:03X}; the plan has none")
-            continue
-        if cob not in expected:
-            listing.add("id", f"{_where(i, msg)}: unexpected COB-ID 0x{cob:03X} (DLC {msg.dlc}); not in the plan")
-            continue
         name, dlc = expected[cob]
         if dlc is not None and msg.dlc != dlc:
             listing.add("dlc", f"{_where(i, msg)}: {name} (0x{cob:03X}) has DLC {msg.dlc}, expected {dlc}")
         seen[cob] += 1
         if cob == COB_SYNC:
             if plan.pdo_per_sync and cycle_start is not None:
-                close_cycle(i)
+                _close_cycle(plan, cycle, cycle_start, i, listing)
             cycle.clear()
-            cycle_start = t
-            sync_times.append(t)
+            cycle_start = float(msg.timestamp)
+            sync_times.append(cycle_start)
         elif cycle_start is not None:
             cycle[cob] += 1
+    return seen, sync_times
 
-    # SYNC period
+
+def _check_sync(sync_times: list[float], plan: TracePlan, listing: _Listing) -> None:
+    """Enough SYNCs, their mean period within tolerance, and (when asked) every interval within the jitter."""
     if len(sync_times) < plan.min_syncs:
         listing.add("sync", f"only {len(sync_times)} SYNC frame(s) in the trace, expected at least {plan.min_syncs}")
-    if len(sync_times) >= 2:
-        intervals = [b - a for a, b in itertools.pairwise(sync_times)]
-        mean = statistics.fmean(intervals)
-        T = plan.sync_period_s
-        if abs(mean - T) > plan.sync_tolerance * T:
+    if len(sync_times) < 2:
+        return
+    intervals = [b - a for a, b in itertools.pairwise(sync_times)]
+    mean = statistics.fmean(intervals)
+    T = plan.sync_period_s
+    if abs(mean - T) > plan.sync_tolerance * T:
+        listing.add(
+            "sync",
+            f"mean SYNC period {mean * 1e3:.3f} ms over {len(intervals)} intervals, expected "
+            f"{T * 1e3:.3f} ms ± {plan.sync_tolerance:.0%}",
+        )
+    if plan.sync_jitter is not None:
+        lo, hi = T * (1 - plan.sync_jitter), T * (1 + plan.sync_jitter)
+        bad = [(k, d) for k, d in enumerate(intervals) if not lo <= d <= hi]
+        if bad:
+            k, d = max(bad, key=lambda kd: abs(kd[1] - T))
             listing.add(
                 "sync",
-                f"mean SYNC period {mean * 1e3:.3f} ms over {len(intervals)} intervals, expected "
-                f"{T * 1e3:.3f} ms ± {plan.sync_tolerance:.0%}",
+                f"{len(bad)} of {len(intervals)} SYNC intervals outside {lo * 1e3:.3f}..{hi * 1e3:.3f} ms; "
+                f"worst {d * 1e3:.3f} ms after the SYNC at t={sync_times[k]:.6f} s",
             )
-        if plan.sync_jitter is not None:
-            lo, hi = T * (1 - plan.sync_jitter), T * (1 + plan.sync_jitter)
-            bad = [(k, d) for k, d in enumerate(intervals) if not lo <= d <= hi]
-            if bad:
-                k, d = max(bad, key=lambda kd: abs(kd[1] - T))
-                listing.add(
-                    "sync",
-                    f"{len(bad)} of {len(intervals)} SYNC intervals outside {lo * 1e3:.3f}..{hi * 1e3:.3f} ms; "
-                    f"worst {d * 1e3:.3f} ms after the SYNC at t={sync_times[k]:.6f} s",
-                )
 
+
+def check_trace(messages: Iterable[Any], plan: TracePlan) -> list[str]:
+    """Every way ``messages`` departs from ``plan``, as readable sentences; [] when it conforms."""
+    violations: list[str] = []
+    listing = _Listing(violations)
+    frames = list(enumerate(messages))
+    if not frames:
+        return ["the trace is empty"]
+    _check_order(frames, plan, listing)
+    # wire order: the kernel's timestamps (stable for equal times), "frame #i" keeps the recorded index
+    frames.sort(key=lambda im: (float(im[1].timestamp), im[0]))
+    seen, sync_times = _check_frames(frames, plan, listing)
+    _check_sync(sync_times, plan, listing)
     if plan.require_all:
-        for cob, (name, _dlc) in planned.items():
+        for cob, (name, _dlc) in plan.planned().items():
             if cob != COB_SYNC and seen[cob] == 0:
                 listing.add("missing", f"no {name} (0x{cob:03X}) in the trace", capped=False)
-
     listing.close()
     return violations
 

@@ -2,20 +2,20 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..campaign.plan import CAMPAIGN_FILE, CampaignError
 from ..campaign.summary import METRIC_COLUMNS, campaign_entries, summarize
-from ..trial.record import read_record
+from ..errors import InputError
+from ..trial.records import RecordFileError, TrialRecord, load_record
 
 COLUMN_LABELS = {"mean_abs_slip": "|λ̄|", "distance_rad": "dist [rad]", "iae": "IAE [rad/s]", "meaci": "MEACI [Nm]",
                  "iae_paper": "IAE (Eq. 42)", "meaci_nominal": "MEACI (Eq. 41, x τ_nom)"}
 
 
-class ReportError(Exception):
+class ReportError(InputError):
     """A folder that cannot be reported on (one line, exit code 2)."""
 
 
@@ -23,7 +23,7 @@ class ReportError(Exception):
 class TrialEntry:
     name: str
     plan: dict
-    record: dict | None
+    record: TrialRecord | None
     dir: Path
     set_aside: list[str] = field(default_factory=list)
 
@@ -37,18 +37,9 @@ class ReportData:
     campaign: dict | None
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        return read_record(path)
-    except json.JSONDecodeError as exc:
-        raise ReportError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}): {exc.msg}") from None
-    except OSError as exc:
-        raise ReportError(f"{path}: cannot read: {exc.strerror}") from None
-
-
-def _plan_of_record(name: str, rec: dict) -> dict:
-    return {"name": name, "setup": rec.get("setup"), "ctrl": rec.get("controller"),
-            "scenario_name": rec.get("scenario"), "surface_case": rec.get("surface_case", "other")}
+def _plan_of_record(name: str, rec: TrialRecord) -> dict:
+    return {"name": name, "setup": rec.setup, "ctrl": rec.controller, "scenario_name": rec.scenario,
+            "surface_case": rec.surface_case}
 
 
 def load(folder: Path) -> ReportData:
@@ -58,20 +49,18 @@ def load(folder: Path) -> ReportData:
         raise ReportError(f"{root}: not a folder: expected a trial folder (record.json) or a campaign folder "
                           f"({CAMPAIGN_FILE})")
     if (root / CAMPAIGN_FILE).is_file():
-        _read_json(root / CAMPAIGN_FILE)
-        for t in _read_json(root / CAMPAIGN_FILE).get("trials", []):
-            rp = root / t["dir"] / "record.json"
-            if rp.is_file():
-                _read_json(rp)
-        try:
+        try:  # both read through their models: a broken campaign.json or record is one line
             doc, pairs = campaign_entries(root)
-        except CampaignError as exc:  # campaign.json or a record that cannot be read: one line
+        except CampaignError as exc:
             raise ReportError(str(exc)) from None
-        entries = [TrialEntry(name=p["name"], plan=p, record=r, dir=root / p["dir"], set_aside=p.get("set_aside", []))
-                   for p, r in pairs]
+        entries = [TrialEntry(name=p["name"], plan=p, record=TrialRecord.of(r) if r is not None else None,
+                              dir=root / p["dir"], set_aside=p.get("set_aside", [])) for p, r in pairs]
         return ReportData("campaign", root, entries, summarize(pairs), doc)
     if (root / "record.json").is_file():
-        rec = _read_json(root / "record.json")
+        try:
+            rec = load_record(root / "record.json")
+        except RecordFileError as exc:
+            raise ReportError(str(exc)) from None
         return ReportData("trial", root, [TrialEntry(root.name, _plan_of_record(root.name, rec), rec, root)],
                           None, None)
     raise ReportError(f"{root}: expected a trial folder (record.json) or a campaign folder ({CAMPAIGN_FILE}), "
@@ -123,6 +112,6 @@ def bounds(lim: dict) -> str:
     return describe_bounds(lim)
 
 
-def step_answers(rec: dict) -> list[dict]:
-    steps = rec.get("operator_steps") or {}
+def step_answers(rec: TrialRecord) -> list[dict]:
+    steps = rec.operator_steps or {}
     return [*(steps.get("before") or []), *(steps.get("after") or [])]

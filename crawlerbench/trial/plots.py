@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .smoothing import moving_average
+
 
 def _pyplot():
     """matplotlib (Agg, no display) imported on first use: it costs a quarter second at start-up."""
@@ -17,18 +19,6 @@ def _pyplot():
     return plt
 
 
-MOVING_AVERAGE_SAMPLES = 50  # the paper's plots use a 50-sample moving average
-
-
-def moving_average(x: np.ndarray, n: int = MOVING_AVERAGE_SAMPLES) -> np.ndarray:
-    """Trailing moving average over up to n samples (shorter at the start, same length as x)."""
-    x = np.asarray(x, dtype=float)
-    if x.size == 0:
-        return x
-    c = np.cumsum(np.insert(np.nan_to_num(x), 0, 0.0))
-    idx = np.arange(1, x.size + 1)
-    lo = np.maximum(idx - n, 0)
-    return (c[idx] - c[lo]) / (idx - lo)
 
 
 def plot_trial(signals: dict[str, np.ndarray], out_dir: Path, title: str, driven: list[int],

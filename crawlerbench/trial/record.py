@@ -26,27 +26,19 @@ from pathlib import Path
 from typing import Any
 
 from .. import __version__
+from ..errors import CrawlerbenchError, FailedError
 
 LOCK_NAME = ".crawlerbench.lock"
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)  # read once: files written atomically get the same mode as open() would give them
 
 
-class RecordWriteError(OSError):
+class RecordWriteError(OSError, FailedError):
     """A file of the run could not be written whole (full disk, file-size limit, not a regular file)."""
 
 
-class RunDirError(Exception):
+class RunDirError(CrawlerbenchError):
     """A run folder that cannot be used: it holds another run, or another run is writing into it."""
-
-    def __init__(self, message: str, exit_code: int = 2):
-        super().__init__(message)
-        self.exit_code = exit_code
-
-
-def utc_now() -> str:
-    """The one UTC timestamp format of records and campaign files (ISO 8601, seconds)."""
-    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
 def default_run_dir(root: Path, setup: str, ctrl: str, scenario: str) -> Path:
@@ -274,12 +266,8 @@ def os_error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-class RecordLostError(Exception):
+class RecordLostError(FailedError):
     """record.json itself could not be written: said in one line on stderr, non-zero exit."""
-
-    def __init__(self, message: str, exit_code: int = 1):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 ABORTED_FILES = "files not written whole"

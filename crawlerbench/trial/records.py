@@ -14,16 +14,15 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config.loader import format_validation_error
+from ..errors import InputError
 
 RECORD_VERSION = 1
 
 Verdict = Literal["pass", "fail", "aborted"]
 
 
-class RecordFileError(ValueError):
+class RecordFileError(InputError, ValueError):
     """A record.json that cannot be read as a record (one line ``FILE: field: expected ..., found ...``)."""
-
-    exit_code = 2
 
 
 class _Open(BaseModel):

@@ -31,6 +31,7 @@ from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..devices.bench import Bench, BringUpError, StopReport, cycle_ms_for
 from ..devices.epos4 import DriveError
 from ..devices.od_check import require_od_file
+from ..errors import CrawlerbenchError
 from ..protocol import objects as od
 from ..protocol.busload import MAX_LOAD, bus_load, max_rate_hz
 from ..runtime.interrupts import EmergencyStop, Interrupted, InterruptGuard, interrupt_guard, signal_name
@@ -66,12 +67,8 @@ PlantChoice = Literal["auto", "hw", "sim"]
 SIM_MARKER_TEXT = "crawlerbench-sim"
 
 
-class TrialError(Exception):
+class TrialError(CrawlerbenchError):
     """A trial that cannot start for a reason the operator can act on (exit code attached)."""
-
-    def __init__(self, message: str, exit_code: int = 2):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 @dataclass

@@ -12,7 +12,6 @@ already had is not asked again, its answer is carried over and recorded with ``s
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 from collections.abc import Callable
 from typing import TextIO
@@ -20,8 +19,10 @@ from typing import TextIO
 from rich.console import Console
 from rich.text import Text
 
+from ..clock import utc_now_iso
 from ..config.profile import Profile
 from ..config.scenario import OperatorStep, Scenario
+from ..errors import Interrupted
 
 ABORT_WORDS = ("abort", "a", "q", "quit", "stop")
 YES_WORDS = ("y", "yes", "j", "ja", "true", "1")
@@ -29,10 +30,8 @@ NO_WORDS = ("n", "no", "nein", "false", "0")
 CONFIRM_WORDS = ("", "y", "yes", "ok", "done", "d", "j", "ja")
 
 
-class StepsAborted(Exception):
+class StepsAborted(Interrupted):
     """The operator aborted at a step before the trial (or a --no-input step cannot be confirmed)."""
-
-    exit_code = 130
 
     def __init__(self, step_id: str, message: str):
         super().__init__(message)
@@ -58,10 +57,6 @@ def step_context(scenario: Scenario, profile: Profile, setup: str, ctrl: str, du
 def steps_for(steps: list[OperatorStep], setup: str, ctrl: str) -> list[OperatorStep]:
     """The steps that apply to this setup and controller."""
     return [s for s in steps if (s.setups is None or setup in s.setups) and (s.ctrls is None or ctrl in s.ctrls)]
-
-
-def _now() -> str:
-    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
 def parse_value(raw: str, step: OperatorStep) -> float:
@@ -180,7 +175,7 @@ class StepRunner:
         entry["answer"] = True if step.kind == "confirm" else (
             step.default if step.default is not None else ("" if step.kind == "note" else None))
         entry["source"] = "default" if entry["answer"] is not None else "unanswered"
-        entry["at"] = _now()
+        entry["at"] = utc_now_iso()
 
     def _run(self, steps: list[OperatorStep], when: str, ctx: dict[str, str], carry: bool,
              entries: list[dict]) -> list[dict]:
@@ -211,7 +206,7 @@ class StepRunner:
         try:
             for i, (step, entry) in enumerate(todo, 1):
                 entry["answer"] = self.prompter.ask(step, entry["text"], i, len(todo), when)
-                entry["source"], entry["at"] = "operator", _now()
+                entry["source"], entry["at"] = "operator", utc_now_iso()
         finally:
             if self._resume:
                 self._resume()

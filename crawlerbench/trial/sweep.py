@@ -32,6 +32,7 @@ import numpy as np
 from ..config import Profile, Scenario
 from ..control.factory import make_controller, make_slip
 from .simulate import SimResult, simulate
+from .smoothing import moving_average
 
 PAPER_LIMITS: dict[tuple[str, str], float] = {
     ("2wd", "pid"): 1.33,
@@ -69,15 +70,6 @@ class SweepResult:
     @property
     def paper_xi(self) -> float | None:
         return PAPER_LIMITS.get((self.setup, self.controller))
-
-
-def moving_average(x: np.ndarray, n: int) -> np.ndarray:
-    """Trailing mean over n samples along axis 0 (shorter at the start), for (n_t, ...) arrays."""
-    c = np.cumsum(x, axis=0)
-    out = c.copy()
-    out[n:] = c[n:] - c[:-n]
-    counts = np.minimum(np.arange(1, x.shape[0] + 1), n).reshape((-1,) + (1,) * (x.ndim - 1))
-    return out / counts
 
 
 def lowest_passing(xi: np.ndarray, passed: np.ndarray) -> float | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 
+import can
 import pytest
 from typer.testing import CliRunner
 
@@ -36,9 +37,20 @@ def test_unknown_interface() -> None:
         open_bus(BusSettings("no-such-iface", "x", None))
 
 
-def test_virtual_bus_opens() -> None:
-    bus = open_bus(BusSettings("virtual", "cb-bus-open-test", 1_000_000))
-    bus.shutdown()
+def test_virtual_bus_opens_on_its_channel_and_carries_frames() -> None:
+    """Two buses opened with the same settings share the channel: a frame sent on one arrives on the other."""
+    settings = BusSettings("virtual", "cb-bus-open-test", 1_000_000)
+    sender, receiver = open_bus(settings), open_bus(settings)
+    other = open_bus(BusSettings("virtual", "cb-bus-open-other", 1_000_000))
+    try:
+        assert sender.channel_info and "cb-bus-open-test" in str(sender.channel_info)
+        sender.send(can.Message(arbitration_id=0x705, data=[0x7F], is_extended_id=False))
+        got = receiver.recv(timeout=2.0)
+        assert got is not None and got.arbitration_id == 0x705 and bytes(got.data) == b"\x7f"
+        assert other.recv(timeout=0.05) is None  # another channel is another bus
+    finally:
+        for bus in (sender, receiver, other):
+            bus.shutdown()
 
 
 @pytest.mark.timeout(20)

@@ -59,10 +59,15 @@ def test_two_wheel_drive_on_s2_is_run_and_fails_with_its_reasons(campaign):
     recs = _records(campaign["out"])
     for ctrl in ("open-loop", "pid", "slip"):
         r = recs[("2wd", ctrl, "s2")]
+        detail = r["verdict_detail"]
         assert r["verdict"] in ("fail", "aborted")
-        if r["verdict"] == "fail":
-            failed = [lim for lim in r["verdict_detail"]["limits"] if not lim["passed"]]
-            assert any(lim["metric"] == "distance_rad" for lim in failed), r["verdict_detail"]
+        # the limits are evaluated over the full S2 run either way, and 2wd cannot start: distance fails
+        assert detail["limits_evaluated"], detail
+        failed = [lim for lim in detail["limits"] if not lim["passed"]]
+        assert any(lim["metric"] == "distance_rad" for lim in failed), detail
+        if r["verdict"] == "aborted":  # a protection stopped it (e.g. an overrun under load): it says which
+            assert r["stop_reason"] != "completed" and detail["reason"].startswith(f"stopped early: {r['stop_reason']}")
+        else:
             for lim in failed:
                 assert lim["margin"] < 0 and lim["measured"] is not None
 
@@ -181,7 +186,7 @@ def test_junit_validates_against_the_schema(report):
             assert f.get("type") in ("verdict", "aborted") and f.text
         assert set(c.attrib) >= {"name", "classname", "time"} and float(c.get("time")) >= 0
     xmlschema = pytest.importorskip("xmlschema")  # a test dependency (pyproject [test]); the XSD is junit.xsd
-    xmlschema.XMLSchema(str(HERE / "junit.xsd")).validate(str(report / "junit.xml"))
+    xmlschema.XMLSchema(str(HERE.parent / "report" / "junit.xsd")).validate(str(report / "junit.xml"))
 
 
 def test_campaign_time_is_minutes(campaign):

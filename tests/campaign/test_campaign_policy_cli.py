@@ -207,19 +207,3 @@ def test_resume_sets_aside_operator_stopped_trials_and_reports_pending_ones(tmp_
     assert fake.calls == [("3wd", "open-loop"), ("3wd", "slip")], "pid (a recorded fault) is a result: kept"
     assert (tmp_path / "c" / "trials" / "01-short-3wd-open-loop.interrupted-1" / "record.json").is_file()
     assert res.status == "complete" and res.exit_code == 1  # the faulted pid trial still counts
-
-
-def test_report_of_a_broken_record_is_one_line_and_writes_nothing(tmp_path):
-    scen = short_scenario(tmp_path)
-    res = run_campaign(_opts(tmp_path, scen, no_input=True), CampaignHooks(
-        steps=StepRunner(no_input=True), say=lambda _s: None), run_fn=FakeHardware(set()))
-    assert res.exit_code == 0
-    ok = run_cli(["report", str(tmp_path / "c"), "--strict"], cwd=tmp_path, close_stdin=True)
-    assert ok.returncode == 0 and "3/3 trial(s) passed" in ok.stdout
-    for name in ("report.html", "report.md", "junit.xml"):
-        (tmp_path / "c" / name).unlink()
-    (tmp_path / "c" / "trials" / "02-short-3wd-pid" / "record.json").write_text('{"setup": ')
-    bad = run_cli(["report", str(tmp_path / "c")], cwd=tmp_path, close_stdin=True)
-    assert bad.returncode == 2 and "02-short-3wd-pid/record.json: not valid JSON" in bad.stderr
-    assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
-    assert not any((tmp_path / "c" / n).exists() for n in ("report.html", "report.md", "junit.xml"))

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from pydantic import BaseModel
 
 from crawlerbench.config import ConfigError, builtin_names, load_profile, load_scenario, resolve
+from crawlerbench.config.common import Sourced
 
 BUILTIN_PROFILE = Path(resolve("lab-crawler", "profiles"))
 
@@ -35,7 +37,13 @@ def test_every_builtin_validates(cli):
 
 
 def test_every_profile_parameter_says_where_it_comes_from(profile):
-    """Every Sourced value names paper/datasheet/estimate/... and a reason or reference."""
+    """Every Sourced value names paper/datasheet/estimate/... and a reason or reference.
+
+    The file walk must meet every parameter the schema declares as sourced (counted on the loaded
+    profile), so the check cannot pass by finding nothing.
+    """
+    seen: list[str] = []
+
     def walk(node, path=""):
         if isinstance(node, dict):
             if "value" in node and "source" in node:
@@ -43,12 +51,28 @@ def test_every_profile_parameter_says_where_it_comes_from(profile):
                 assert kind.strip() in {"paper", "datasheet", "estimate", "calibrated", "derived", "guess",
                                         "measured", "convention"}, path
                 assert why.strip(), path
+                seen.append(path)
             for k, v in node.items():
                 walk(v, f"{path}.{k}")
         elif isinstance(node, list):
             for i, v in enumerate(node):
                 walk(v, f"{path}[{i}]")
+
+    def sourced_in_schema(node) -> int:
+        if isinstance(node, Sourced):
+            return 1
+        if isinstance(node, BaseModel):
+            return sum(sourced_in_schema(getattr(node, name)) for name in type(node).model_fields)
+        if isinstance(node, dict):
+            return sum(sourced_in_schema(v) for v in node.values())
+        if isinstance(node, list | tuple):
+            return sum(sourced_in_schema(v) for v in node)
+        return 0
+
     walk(yaml.safe_load(BUILTIN_PROFILE.read_text()))
+    expected = sourced_in_schema(profile)
+    assert expected >= 20, expected  # masses, geometry, traction, drives, controllers, sensors, CAN
+    assert len(seen) == expected, (len(seen), expected)
 
 
 def test_wrong_type_names_file_field_expected_and_found(tmp_path):

@@ -76,14 +76,23 @@ def test_torque_limit_holds_on_the_wire(tmp_path):
 def test_short_real_time_run_and_its_timing(tmp_path):
     result, plant = run_sim(tmp_path, setup="3wd", ctrl="pid", duration_s=2.0, fast=False)
     rec = result.record
-    assert rec["stop_reason"] == "completed" and rec["cycles"] == 100
+    assert rec["stop_reason"] == "completed" and rec["cycles"] == 100, rec.get("stop_detail")
     loop = rec["loop"]
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "overruns", "scheduler"):
         assert key in loop
     assert loop["lateness_p50_ms"] <= loop["lateness_p99_ms"] <= loop["lateness_max_ms"]
     sig = read_signals(result.out_dir / "signals.csv")
     assert loop["lateness_max_ms"] == pytest.approx(sig["lateness_ms"].max(), abs=1e-3)
-    assert 1.5 < loop["wall_s"] < 4.0  # real time: two seconds of trial take about two seconds
+    # real time: the SYNCs on the wire are paced by the clock at the 20 ms period, never ahead of it
+    # (lateness delays a cycle, it cannot bring one forward); no upper bound, a loaded machine runs late
+    import can
+
+    syncs = [m.timestamp for m in can.LogReader(result.out_dir / "trace.log") if m.arbitration_id == 0x080]
+    assert len(syncs) >= 100
+    gaps = np.diff(syncs[:100])
+    assert syncs[99] - syncs[0] >= 99 * 0.020 - 0.005
+    assert float(np.median(gaps)) == pytest.approx(0.020, rel=0.25)
+    assert loop["wall_s"] >= 2.0 - 0.005
     assert_stopped_safely(result, plant)
 
 
