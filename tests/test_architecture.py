@@ -99,7 +99,6 @@ def test_the_import_walker_sees_function_level_and_relative_imports(tmp_path: Pa
 # function not on it that grows past the limit fails test_no_new_function_is_longer_than_sixty_lines.
 BEING_SPLIT = {
     "crawlerbench/cli/run.py:run",
-    "crawlerbench/cli/sweep.py:sweep",
     "crawlerbench/runtime/loop.py:run_loop",
     "crawlerbench/sim/plant.py:__init__",
     "crawlerbench/trial/simulate.py:simulate",  # split in h4-perf's lane

@@ -13,13 +13,15 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
+from ..errors import InputError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
 DASK_MISSING = "--dask needs Dask's distributed scheduler: pip install 'crawlerbench[cluster]'"
 
 
-class DaskMissing(RuntimeError):
+class DaskMissing(InputError, RuntimeError):
     """``--dask`` was asked for but dask.distributed does not import."""
 
 
