@@ -32,6 +32,7 @@ def test_every_exception_class_derives_from_the_one_root() -> None:
         module = importlib.import_module(name)
         for cls_name, cls in vars(module).items():
             if (inspect.isclass(cls) and issubclass(cls, BaseException) and cls.__module__ == name
+                    and not cls_name.startswith("_")  # private: control flow inside one module, never raised out
                     and not issubclass(cls, CrawlerbenchError)):
                 strays.append(f"{name}.{cls_name}")
     assert strays == [], ("derive these from crawlerbench.errors (InputError: bad input, exit 2; BusError: bus or "

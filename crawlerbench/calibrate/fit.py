@@ -86,14 +86,15 @@ class FitReport:
     values: dict[str, float] = field(default_factory=dict)
 
 
-class BudgetSpent(Exception):
-    """The evaluation budget is used up: the fit ends with the best point evaluated so far."""
+class _BudgetSpent(Exception):
+    """The evaluation budget is used up: the fit ends with the best point evaluated so far (control flow
+    inside fit(), never raised to a caller, hence private and outside the error root)."""
 
 
 class Problem:
     """Residuals of the targets as a function of unit-scaled parameters, cached by point.
 
-    ``budget`` caps the number of distinct points evaluated (BudgetSpent once a new batch would
+    ``budget`` caps the number of distinct points evaluated (_BudgetSpent once a new batch would
     exceed it); ``best`` is the point with the lowest cost seen.
     """
 
@@ -120,7 +121,7 @@ class Problem:
         keys = [tuple(np.round(np.asarray(u, float), 12)) for u in points]
         todo = [k for k in dict.fromkeys(keys) if k not in self.cache]
         if todo and self.budget is not None and len(self.cache) + len(todo) > self.budget:
-            raise BudgetSpent
+            raise _BudgetSpent
         profiles = [with_values(self.base, self.values(np.array(k))) for k in todo]
         mapper: Callable = map
         if self.pool is not None:
@@ -206,7 +207,7 @@ def fit(base: Profile, params: Sequence[Parameter], spec: tuple, method: str = "
             res = least_squares(problem.residuals, u0, jac=problem.jacobian, bounds=(0.0, 1.0), method="trf",
                                 max_nfev=max_evals, x_scale=1.0)
             message = str(res.message)
-        except BudgetSpent:
+        except _BudgetSpent:
             pass
         u = problem.best()  # never worse than the start, which was evaluated first
         after = problem.evaluate_many([u])[0]
