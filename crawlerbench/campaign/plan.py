@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..clock import utc_now_iso
 from ..config import load_scenario
 from ..config.scenario import Scenario
 from ..errors import CrawlerbenchError
@@ -66,3 +67,7 @@ def plan_campaign(setups: Sequence[str], ctrls: Sequence[str], scenarios: Sequen
         order = list(reversed(order)) if len(order) > 1 else order
     return plan
 
+
+def now_iso() -> str:
+    """Campaign timestamps: the one UTC format (clock.utc_now_iso), kept under the name campaign code uses."""
+    return utc_now_iso()
