@@ -33,6 +33,14 @@ def _print_summary(record: dict, meta: dict, wall_s: float) -> None:
     console.print(f"  energy / rad   {_fmt(md['energy_per_rad'], ' J/rad')}")
 
 
+def _check_torque(ctrl: str, torque_nm: float | None) -> None:
+    if torque_nm is not None:
+        if ctrl != "open-loop":
+            raise UserError(f"--torque-nm: only applies to --ctrl open-loop, found --ctrl {ctrl}")
+        if not math.isfinite(torque_nm):
+            raise UserError(f"--torque-nm: expected a finite number of Nm, found {torque_nm!r}")
+
+
 @guarded
 def sim(
     setup: str = typer.Option("3wd", "--setup", help="1wd, 2wd or 3wd"),
@@ -50,11 +58,7 @@ def sim(
     check_choice(ctrl, CONTROLLER_NAMES, "--ctrl")
     check_positive(duration_s, "--duration")
     check_positive(rate_hz, "--rate")
-    if torque_nm is not None:
-        if ctrl != "open-loop":
-            raise UserError(f"--torque-nm: only applies to --ctrl open-loop, found --ctrl {ctrl}")
-        if not math.isfinite(torque_nm):
-            raise UserError(f"--torque-nm: expected a finite number of Nm, found {torque_nm!r}")
+    _check_torque(ctrl, torque_nm)
     prof = load_profile(profile)
     scen = load_scenario(scenario)
     if setup not in prof.doc.setups:
