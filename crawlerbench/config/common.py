@@ -17,6 +17,8 @@ from typing import Annotated, Any, Generic, TypeVar
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 from pydantic import Strict as StrictType
 
+from ..errors import InputError
+
 T = TypeVar("T")
 
 SOURCE_KINDS = ("paper", "datasheet", "estimate", "calibrated", "derived", "guess", "measured", "convention", "drive")
@@ -52,7 +54,7 @@ class Shown(str):
     """A ``found`` value already written for the reader (e.g. a COB-ID in hex with its owner)."""
 
 
-class FieldProblem(ValueError):
+class FieldProblem(InputError, ValueError):
     """A cross-field refusal that names the field at fault (relative to the validated node) and its value.
 
     ``items`` are ``(path, expected, found)``; the loader prints each as ``FILE: node.path: expected ...,

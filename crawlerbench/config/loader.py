@@ -21,6 +21,7 @@ from typing import Any, Generic, TypeVar
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from ..errors import InputError
 from .errors import ConfigError
 from .messages import describe, format_validation_error, one_line
 from .profile import Profile
@@ -48,7 +49,7 @@ class Loaded(Generic[T]):
     sha256: str
 
 
-class YamlLimit(Exception):
+class YamlLimit(InputError):
     """A bound of the hardened loader was hit: ``where`` (line/column or a key path), expected, found."""
 
     def __init__(self, where: str, expected: str, found: str):
