@@ -27,11 +27,11 @@ def _all_modules() -> list[str]:
 
 
 def test_every_exception_class_derives_from_the_one_root() -> None:
-    strays = []
+    strays = []  # Exception only: BaseException subclasses (KeyboardInterrupt-like stops) are signals, not errors
     for name in _all_modules():
         module = importlib.import_module(name)
         for cls_name, cls in vars(module).items():
-            if (inspect.isclass(cls) and issubclass(cls, BaseException) and cls.__module__ == name
+            if (inspect.isclass(cls) and issubclass(cls, Exception) and cls.__module__ == name
                     and not cls_name.startswith("_")  # private: control flow inside one module, never raised out
                     and not issubclass(cls, CrawlerbenchError)):
                 strays.append(f"{name}.{cls_name}")
