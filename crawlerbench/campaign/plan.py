@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..clock import utc_now_iso
 from ..config import load_scenario
 from ..config.scenario import Scenario
-from ..trial.record import utc_now
+from ..errors import CrawlerbenchError
 
 CAMPAIGN_FILE = "campaign.json"
 
@@ -18,12 +19,8 @@ TRIALS_DIR = "trials"
 SURFACE_ORDER = ("NOM", "S1", "S2", "other")
 
 
-class CampaignError(Exception):
+class CampaignError(CrawlerbenchError):
     """A campaign that cannot start or continue for a reason the user can fix (one line, exit code)."""
-
-    def __init__(self, message: str, exit_code: int = 2):
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 @dataclass
@@ -70,5 +67,7 @@ def plan_campaign(setups: Sequence[str], ctrls: Sequence[str], scenarios: Sequen
         order = list(reversed(order)) if len(order) > 1 else order
     return plan
 
+
 def now_iso() -> str:
-    return utc_now()
+    """Campaign timestamps: the one UTC format (clock.utc_now_iso), kept under the name campaign code uses."""
+    return utc_now_iso()
