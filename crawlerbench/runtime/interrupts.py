@@ -41,7 +41,7 @@ SIGNALS: tuple[int, ...] = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM
 RAISE, STOP, NOTE = "raise", "stop", "note"
 PHASE_MODES = {"validate": RAISE, "claim": NOTE, "open": RAISE, "bring-up": RAISE, "loop": STOP, "safe-stop": NOTE,
                "record": NOTE, "after-steps": RAISE, "plots": RAISE, "between": RAISE}
-HOLD_POINTS = ("open", "safe-stop", "record", "plots")
+HOLD_POINTS = ("open", "safe-stop", "record", "plots", "between")
 PHASE_LOG_ENV = "CRAWLERBENCH_PHASE_LOG"
 PHASE_HOLD_ENV = "CRAWLERBENCH_PHASE_HOLD"
 
@@ -107,9 +107,13 @@ class InterruptGuard:
         self._holds = _parse_holds(os.environ.get(PHASE_HOLD_ENV, ""))
         self._log = os.environ.get(PHASE_LOG_ENV) or None
         self._held: set[str] = set()
+        self._trials_begun = 0
 
     def begin_trial(self, stop: object | None = None) -> None:
         """A new trial: its own signal list; raises at once if the guard's owner was already signalled."""
+        if self._trials_begun:
+            self.hold("between")  # between two trials of a campaign: no drive is live
+        self._trials_begun += 1
         if self.all_events:
             first = self.all_events[0]
             raise Interrupted(first.signum, "between")

@@ -158,7 +158,7 @@ def campaign_args(group: str, out: Path) -> list[str]:
     (signal.SIGINT, "safe-stop", f"safe-stop:{HOLD_S:g}", "safe-stop"),
     (signal.SIGTERM, "loop", "", "loop"),
     (signal.SIGHUP, "hold record", f"record:{HOLD_S:g}", "record"),
-    (signal.SIGQUIT, "between", "", None),
+    (signal.SIGQUIT, "hold between", f"between:{HOLD_S:g}", None),  # held: the signal lands before trial 2
 ], ids=["INT-safe-stop", "TERM-loop", "HUP-record", "QUIT-between"])
 def test_a_signal_ends_a_campaign_after_the_safe_stop(plant, group, tmp_path, signum, line, hold, phase):
     """Seen: Ctrl-C during a trial's safe stop was dropped and the campaign enabled the drives again."""
