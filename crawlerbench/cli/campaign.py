@@ -102,15 +102,7 @@ def campaign(
                                     "(tcp://host:8786; --plant sim --fast only); needs crawlerbench[cluster]."),
 ) -> None:
     """Run the Table 7 matrix in the paper's order; writes one folder per trial, campaign.json, summary.md."""
-    if plant is not None:
-        check_choice(plant, PLANTS, "--plant")
-    if repeat is not None and repeat < 1:
-        raise UserError(f"--repeat: expected a whole number >= 1, found {repeat}")
-    given = {"setups": split_names(setups, SETUP_NAMES, "--setups") if setups is not None else None,
-             "ctrls": split_names(ctrls, CONTROLLER_NAMES, "--ctrls") if ctrls is not None else None,
-             "scenarios": split_names(scenarios, None, "--scenarios") if scenarios is not None else None,
-             "repeat": repeat, "seed": seed, "duration_s": duration}
-    stored = {"plant": plant, "fast": fast, "profile": profile}
+    given, stored = _given_options(setups, ctrls, scenarios, repeat, seed, duration, plant, fast, profile)
     if resume and (out / CAMPAIGN_FILE).exists():
         given, stored = _from_campaign(out, given, stored)
     prof = load_profile(stored["profile"]).doc
@@ -136,6 +128,21 @@ def campaign(
         screen.pause()
     _print_result(out, result)
     raise typer.Exit(result.exit_code)
+
+
+def _given_options(setups: str | None, ctrls: str | None, scenarios: str | None, repeat: int | None,
+                   seed: int | None, duration: float | None, plant: str | None, fast: bool | None,
+                   profile: str | None) -> tuple[dict, dict]:
+    """The matrix options as given (None: not given) and the stored ones, each checked on its own."""
+    if plant is not None:
+        check_choice(plant, PLANTS, "--plant")
+    if repeat is not None and repeat < 1:
+        raise UserError(f"--repeat: expected a whole number >= 1, found {repeat}")
+    given = {"setups": split_names(setups, SETUP_NAMES, "--setups") if setups is not None else None,
+             "ctrls": split_names(ctrls, CONTROLLER_NAMES, "--ctrls") if ctrls is not None else None,
+             "scenarios": split_names(scenarios, None, "--scenarios") if scenarios is not None else None,
+             "repeat": repeat, "seed": seed, "duration_s": duration}
+    return given, {"plant": plant, "fast": fast, "profile": profile}
 
 
 def _from_campaign(out: Path, given: dict, stored: dict) -> tuple[dict, dict]:

@@ -94,20 +94,11 @@ def simulate(
     the scenario's schedule. noise=False turns the Table 1 noise off. params: override the plant
     parameters (default ``plant_params(profile, setup, scenario)``).
     """
-    rate = float(rate_hz if rate_hz is not None else profile.controllers.rate_hz.value)
-    duration = float(duration_s if duration_s is not None else scenario.duration_s)
-    if not (rate > 0 and np.isfinite(rate)):
-        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
-    if not (duration > 0 and np.isfinite(duration)):
-        raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
+    rate, duration = _rate_and_duration(profile, scenario, rate_hz, duration_s)
     p = params or plant_params(profile, setup, scenario)
     if surfaces is not None:
         batch = max(batch, len(surfaces))
-    scale = np.ones(batch) if xi_scale is None else np.asarray(xi_scale, dtype=float).reshape(-1)
-    if scale.size not in (1, batch) and batch != 1:
-        raise ValueError(f"xi_scale has {scale.size} values for a batch of {batch}")
-    batch = max(batch, scale.size)
-    scale = np.broadcast_to(scale, (batch,))
+    batch, scale = _xi_scales(xi_scale, batch)
     schedule = SurfaceSchedule.from_surfaces(list(surfaces) if surfaces is not None else [scenario.surface])
     spec = SensorSpec.from_profile(profile.sensors)
     sensors = SensorModel(spec if noise else spec.noiseless(), batch=batch, seed=seed)
@@ -134,6 +125,27 @@ def simulate(
               "controller": getattr(controller, "name", type(controller).__name__)},
         **out,
     )
+
+
+def _rate_and_duration(profile: Profile, scenario: Scenario, rate_hz: float | None,
+                       duration_s: float | None) -> tuple[float, float]:
+    """The loop rate (default the profile's) and the length (default the scenario's), both finite and > 0."""
+    rate = float(rate_hz if rate_hz is not None else profile.controllers.rate_hz.value)
+    duration = float(duration_s if duration_s is not None else scenario.duration_s)
+    if not (rate > 0 and np.isfinite(rate)):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    if not (duration > 0 and np.isfinite(duration)):
+        raise ValueError(f"duration_s must be > 0, got {duration_s!r}")
+    return rate, duration
+
+
+def _xi_scales(xi_scale: float | Sequence[float] | np.ndarray | None, batch: int) -> tuple[int, np.ndarray]:
+    """The batch size and one ξ multiplier per row (a scalar applies to every row)."""
+    scale = np.ones(batch) if xi_scale is None else np.asarray(xi_scale, dtype=float).reshape(-1)
+    if scale.size not in (1, batch) and batch != 1:
+        raise ValueError(f"xi_scale has {scale.size} values for a batch of {batch}")
+    batch = max(batch, scale.size)
+    return batch, np.broadcast_to(scale, (batch,))
 
 
 def _closed_loop(
