@@ -10,8 +10,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "crawlerbench"
 MAX_FUNCTION_LINES = 60
@@ -97,14 +95,7 @@ def test_the_import_walker_sees_function_level_and_relative_imports(tmp_path: Pa
 
 # Functions still over the limit, each being split in its lane (issue 16). The list only shrinks: a
 # function not on it that grows past the limit fails test_no_new_function_is_longer_than_sixty_lines.
-BEING_SPLIT = {
-    "crawlerbench/cli/campaign.py:campaign",
-    "crawlerbench/cli/run.py:run",
-    "crawlerbench/runtime/loop.py:run_loop",
-    "crawlerbench/sim/plant.py:__init__",
-    "crawlerbench/trial/simulate.py:simulate",  # split in h4-perf's lane
-    "crawlerbench/trial/runner.py:run_trial",
-}
+BEING_SPLIT: set[str] = set()
 
 
 def long_functions() -> dict[str, int]:
@@ -124,6 +115,5 @@ def test_no_new_function_is_longer_than_sixty_lines() -> None:
     assert new == {}, f"split these below {MAX_FUNCTION_LINES} lines"
 
 
-@pytest.mark.xfail(strict=False, reason="functions being split in their lanes: " + ", ".join(sorted(BEING_SPLIT)))
 def test_no_function_is_longer_than_sixty_lines() -> None:
     assert long_functions() == {}

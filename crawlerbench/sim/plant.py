@@ -132,16 +132,8 @@ class SimulatedPlant:
         self.trace: list[TraceRow] = []
         self.sync_log: list[SyncRow] = []
         self.lock = threading.RLock()
-        all_faults = [*scenario.faults, *(faults or [])]
-        self._check_fault_nodes(all_faults)
-        self.gate = FaultGate(seed=seed)
-        self.schedule = FaultSchedule(all_faults, self.gate, self._on_fault_event)
-        self.network = SimNetwork(bus, self.gate)
-        if physics is None:
-            from .physics import ModelPhysics
-
-            physics = ModelPhysics(profile, setup, scenario, seed=seed)
-        self.physics = physics
+        self._init_faults([*scenario.faults, *(faults or [])], bus, seed)
+        self.physics = physics if physics is not None else _model_physics(profile, setup, scenario, seed)
         driven = set(profile.setup(setup).driven)
         self.drives: dict[int, SimulatedEpos4] = {}
         self.od_added: list[str] = []  # objects a vendor's file lacked, taken from the built-in dictionary
@@ -167,6 +159,13 @@ class SimulatedPlant:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.network.subscribe(cobid.COB_SYNC, self._on_sync)
+
+    def _init_faults(self, faults: list[Fault], bus: can.BusABC, seed: int) -> None:
+        """The fault schedule (scenario and options) and the network that applies it to every frame."""
+        self._check_fault_nodes(faults)
+        self.gate = FaultGate(seed=seed)
+        self.schedule = FaultSchedule(faults, self.gate, self._on_fault_event)
+        self.network = SimNetwork(bus, self.gate)
 
     def _check_fault_nodes(self, faults: list[Fault]) -> None:
         nodes = {self.profile.node_id(dt) for dt in (1, 2, 3)} | {self.profile.can.imu_node_id.value}
@@ -325,3 +324,10 @@ class SimulatedPlant:
         mode = "lock-step" if s.fast else "real-time"
         return (f"t={s.scenario_t_s:7.2f}s ({mode}, {s.syncs} SYNC) θ={s.theta_rad:+.4f} rad "
                 f"θ̇={s.theta_dot_rad_s:+.4f} rad/s | {drives} | IMU {s.imu_samples} | faults: {faults}")
+
+
+def _model_physics(profile: Profile, setup: str, scenario: Scenario, seed: int) -> Physics:
+    """The shared crawler model as the plant's physics (imported here: model/ loads numba's kernels)."""
+    from .physics import ModelPhysics
+
+    return ModelPhysics(profile, setup, scenario, seed=seed)
