@@ -418,7 +418,9 @@ def test_run_plant_hw_against_the_plant_process(pool, plant, vcan_channel, tmp_p
     assert all(m.is_rx for m in frames if m.arbitration_id in (IMU_ID, *(0x180 + n for n in NODES)))
     plan = TracePlan(
         node_ids=NODES, sync_period_s=PERIOD_S, imu_id=IMU_ID, imu_dlc=6,
-        sync_tolerance=0.15,  # the mean over bring-up (paced cycles), the trial and the safe stop, in the VM
+        # the mean over bring-up (paced cycles), the trial and the safe stop; in the VM the master runs the
+        # controller kernels as plain Python (no numba under software emulation) 12x slower: 116 ms seen
+        sync_tolerance=0.25 if IN_VM else 0.15,
         reorder_tolerance_s=REORDER_TOLERANCE_S,
         extra_ids=frozenset({MASTER_HEARTBEAT_ID, *(cob + IMU_NODE for cob in (0x080, 0x580, 0x600, 0x700))}),
     )
