@@ -12,38 +12,12 @@ namespace. The plant process is module-wide; each test starts its own master aga
 
 from __future__ import annotations
 
-import contextlib
 import os
 import random
-import socket
-import subprocess
 from collections.abc import Iterator
 
 import pytest
-from netns_helpers import Plant, start_plant, stop_plant, warm_up
-
-REQUIRE_ENV = "CRAWLERBENCH_REQUIRE_NETNS"
-
-
-def netns_problem() -> str | None:
-    """Why udp_multicast frames must not be sent from this process (None: a private loopback-only namespace)."""
-    try:
-        names = sorted(name for _index, name in socket.if_nameindex())
-    except OSError as exc:
-        return f"cannot list the network interfaces ({exc})"
-    if names != ["lo"]:
-        return f"network interfaces {names}: udp_multicast frames could leave the machine (run scripts/netns-tier)"
-    with contextlib.suppress(OSError):
-        if os.stat("/proc/self/ns/net").st_ino == os.stat("/proc/1/ns/net").st_ino:
-            return "this is the host's network namespace (run scripts/netns-tier)"
-    try:
-        routes = subprocess.run(["ip", "route", "show", "table", "all", "224.0.0.0/4"], capture_output=True,
-                                text=True, timeout=10).stdout
-    except (OSError, subprocess.SubprocessError) as exc:
-        return f"cannot read the routes ({exc})"
-    if "dev lo" not in routes:
-        return "no 224.0.0.0/4 route on lo in this namespace (scripts/netns-tier adds it)"
-    return None
+from netns_helpers import REQUIRE_ENV, Plant, netns_problem, start_plant, stop_plant, warm_up
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
