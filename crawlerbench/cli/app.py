@@ -23,7 +23,7 @@ HELP = "Hardware-in-the-loop test bench for the offshore pipe-crawler (EPOS4 dri
 # Add a command by writing cli/<name>.py with register(app) and listing it here.
 COMMAND_MODULES: list[str] = [
     "check", "probe", "commission", "sim", "plant", "run", "sweep", "fit", "validate", "replay", "trial", "campaign",
-    "report", "calibrate",
+    "report", "calibrate", "jog", "imu_sniff",
 ]
 
 

@@ -46,14 +46,13 @@ def plant_command(
         "scenario faults: at, until, by, node, share, delay_ms, code). Repeatable."
     ),
     duration: float | None = typer.Option(None, "--duration", help="Stop after this many seconds (default: Ctrl-C)."),
-    tick_ms: float = typer.Option(
-        2.0, "--tick-ms", help="Period of the drives' wall-clock duties (heartbeat producer and consumer, "
-        "event TPDOs), 0.5..20 ms; longer spares a slow machine's CPU."
-    ),
+    tick_ms: float = typer.Option(2.0, "--tick-ms", help="Period of the drives' wall-clock duties (heartbeat "
+                                  "producer and consumer, event TPDOs), 0.5..20 ms; longer spares the CPU."),
     od: Path | None = typer.Option(
         None, "--od", help="Build the drives' object dictionary from this EDS/DCF instead of the built-in one "
         "(e.g. the shipped crawlerbench/sim/epos4-sim.eds, or a vendor's file)."
     ),
+    imu_decoys: bool = typer.Option(False, "--imu-decoys", help="Also send frames that are not the rate: counter 0x3A0, temperature 0x3A1, noise 0x3A2."),  # noqa: E501
     status_file: Path | None = typer.Option(
         None, "--status-file", help="Keep the drives' own state as JSON in this file (rewritten on every state "
         "change, each second and at exit), for scripts and tests in another process."
@@ -78,7 +77,7 @@ def plant_command(
     node_ids = [prof.node_id(dt) for dt in (1, 2, 3)]
     plant = _open_plant(settings, node_ids, lambda bus: SimulatedPlant(
         prof, setup, scen, bus, fast=fast, seed=seed, faults=faults, tick_s=tick_ms / 1000.0,
-        od_file=str(od) if od is not None else None))
+        od_file=str(od) if od is not None else None, imu_decoys=imu_decoys))
     mode = "lock-step (--fast)" if fast else "real time"
     console.print(
         f"simulated crawler on {settings.describe()}: drives {', '.join(map(str, node_ids))} + IMU "

@@ -112,6 +112,16 @@ class Drive(Strict):
 class Drivetrain(Strict):
     drivetrain: Annotated[Literal[1, 2, 3], NotBool]
     node_id: Sourced[NodeId]
+    direction: Sourced[Literal[-1, 1]] = Field(
+        default_factory=lambda: Sourced[Literal[-1, 1]](
+            value=1, source="guess: not measured yet; `crawlerbench jog` measures it"),
+        description="+1: the drive's positive torque turns this wheel the crawler's positive way; -1 mirrored",
+    )
+    polarity: Sourced[Literal[0, 1]] = Field(
+        default_factory=lambda: Sourced[Literal[0, 1]](
+            value=0, source="datasheet: EPOS4 default 0x3000:04 bit 0 = 0 (polarity normal)"),
+        description="0x3000:04 bit 0 the drive must report: the setting ``direction`` holds for",
+    )
 
 
 class MagicFormula(Strict):
@@ -270,6 +280,7 @@ class ImuFraming(Strict):
     can_id: Int = Field(description="11-bit COB-ID; checked against every other node's IDs by the profile")
     byte_offset: between(0, 7, integer=True) = 0
     dtype: Literal["int16", "int32", "float32"] = "int16"
+    byte_order: Literal["little", "big"] = "little"
     scale: between(-1e6, 1e6) = 1.0e-4
     unit: Literal["rad_s", "deg_s"] = "rad_s"
     axis: Annotated[Literal[0, 1, 2], NotBool] = 2
@@ -329,6 +340,18 @@ class Can(Strict):
         ),
         description="overall limit from NMT start to torque streaming",
     )
+    quick_stop_timeout_s: Sourced[between(0.0, 30.0, "s", lo_open=True)] = Field(
+        default_factory=lambda: Sourced[float](
+            value=2.0, source="estimate: 8000 rpm on the EPOS4's 10000 rpm/s quick-stop deceleration (0x6085) "
+                              "takes 0.8 s; 2 s is generous"),
+        description="longest wait for a drive's own quick-stop ramp before disable voltage",
+    )
+    standstill_rpm: Sourced[between(0.0, 1000.0, "rpm", lo_open=True)] = Field(
+        default_factory=lambda: Sourced[float](
+            value=30.0, source="estimate: 30 motor rpm = 0.006 rad/s at the wheel through 494:1, well below any "
+                               "trial speed"),
+        description="motor speed (0x606C) below which a quick-stopped drive counts as stopped",
+    )
     drive: DriveIdentity
     imu_node_id: Sourced[NodeId]
     imu_stale_s: Sourced[between(0.0, 2.0, "s", lo_open=True)]
@@ -359,6 +382,10 @@ class Profile(Strict):
 
     def node_id(self, drivetrain: int) -> int:
         return next(d.node_id.value for d in self.drivetrains if d.drivetrain == drivetrain)
+
+    def drivetrain_of(self, node_id: int) -> Drivetrain:
+        """The drivetrain entry whose drive has ``node_id``."""
+        return next(d for d in self.drivetrains if d.node_id.value == node_id)
 
     def setup(self, name: str) -> Setup:
         return self.setups[name]  # type: ignore[index]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ from ..config.profile import Profile
 from ..protocol.cobid import COB_NMT, COB_SYNC
 from ..protocol.nmt import NMT_START
 from ..protocol.od_table import INTERPOLATION_PERIOD_MS
-from .cia402 import Cia402Timeout, Goal, State
+from .cia402 import Cia402Timeout, Goal
 from .epos4 import DriveError, DriveMismatchError, Epos4Drive
 from .imu import Imu
 from .watchers import Emcy, EmcyWatcher, HeartbeatWatcher, MasterHeartbeat
@@ -68,6 +69,7 @@ class StopReport:
     confirmed: dict[int, bool] = field(default_factory=dict)
     final_state: dict[int, str] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    ramp_s: dict[int, float | None] = field(default_factory=dict)  # quick-stopped drives: their ramp's duration
     errors: dict[int, list[str]] = field(default_factory=dict)  # per node (0 = the bus): steps that raised
 
     @property
@@ -150,6 +152,16 @@ class Bench:
         self._imu_still_cycles = 0
         self._imu_stale_cycles = max(2, math.ceil(can_cfg.imu_stale_s.value * self.rate_hz))
         self._zero = np.zeros(3)
+        self._init_wire_checks()
+
+    def _init_wire_checks(self) -> None:
+        # RPDO-before-SYNC order: confirmed from the bus's echo of own frames where it gives one
+        self.rpdo_order: dict = {"checked": False, "why": "the bus does not echo own frames "
+                                 "(receive_own_messages off): the RPDOs' order before the SYNC is not confirmed"}
+        self._echo_seen = 0
+        self._echo_target = 0
+        self._echo = threading.Event()
+        self._handover = threading.Event()  # set by the first write() after bring-up: the loop took over
 
     @classmethod
     def open(cls, settings: BusSettings, profile: Profile, setup: str, *, trace_path: str | Path | None = None,
@@ -157,10 +169,42 @@ class Bench:
         """Open the bus (BusOpenError), start the network with an optional trace, build the bench."""
         network = connect_network(settings, trace_path)
         try:
-            return cls(network, profile, setup, owns_network=True, **kwargs)  # type: ignore[arg-type]
+            bench = cls(network, profile, setup, owns_network=True, **kwargs)  # type: ignore[arg-type]
         except Exception:
             network.disconnect()
             raise
+        if settings.extra.get("receive_own_messages"):
+            bench.check_rpdo_order()
+        return bench
+
+    def check_rpdo_order(self) -> None:
+        """The bus echoes own frames (SocketCAN ``receive_own_messages``: the kernel echoes a frame once it
+        was sent): each cycle's SYNC then waits for its RPDOs' echoes, so a controller that sends by ID
+        priority cannot let the SYNC (0x80) overtake them; a cycle whose echoes are late is counted."""
+        self.rpdo_order = {"checked": True, "cycles": 0, "late": 0}
+        for drive in self.drives:
+            self.network.subscribe(drive.rpdo_cob, self._on_rpdo_echo)
+
+    def _on_rpdo_echo(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        self._echo_seen += 1
+        if self._echo_seen >= self._echo_target:
+            self._echo.set()
+
+    def _await_rpdo_echoes(self) -> None:
+        order = self.rpdo_order
+        order["cycles"] += 1
+        if self._echo_seen < self._echo_target and not self._echo.wait(0.2 * self.period_s):
+            order["late"] += 1
+
+    def _keep_heartbeat(self) -> None:
+        """From the end of bring-up to the loop's first ``write``, the master heartbeat goes on (the runner
+        sets up its recorder and live view in between, and the drives' consumers must not time out).
+        Bounded by ``can.bring_up_timeout_s``: a program that hangs before its loop still falls silent."""
+        deadline = self._clock() + self.profile.can.bring_up_timeout_s.value
+        step = self.master_heartbeat.period_s / 4
+        while not self._handover.wait(step) and self._clock() < deadline:
+            with contextlib.suppress(Exception):
+                self.master_heartbeat.poll(self._clock())
 
     def use_lockstep(self, heartbeat_scale: float = 3.0) -> None:
         """A lock-step simulated plant: IMU staleness in cycles, heartbeat timeouts widened both ways."""
@@ -209,6 +253,8 @@ class Bench:
             pending = self._bring_up_pending(m)
             if not pending:
                 self.running = True
+                self._handover.clear()
+                threading.Thread(target=self._keep_heartbeat, name="bench-heartbeat-handover", daemon=True).start()
                 return
             if self._clock() > deadline:
                 raise BringUpError(f"not ready after {timeout_s:g} s: " + "; ".join(pending))
@@ -250,7 +296,11 @@ class Bench:
         torque = np.asarray(torque_nm, dtype=float).reshape(-1)
         if torque.shape != (3,):
             raise ValueError(f"torque_nm: expected 3 wheel torques, found shape {torque.shape}")
+        self._handover.set()
         now = self._clock()
+        if self.rpdo_order["checked"]:
+            self._echo.clear()
+            self._echo_seen, self._echo_target = 0, len(self.drives)
         for i, drive in enumerate(self.drives):
             was_streaming = drive.streaming
             drive.write_torque(float(torque[i]))
@@ -262,8 +312,15 @@ class Bench:
             if was_streaming and drive.machine.goal is Goal.ENABLED and not drive.ready_for_torque:
                 self._pending_faults.append("left torque streaming: " + drive.not_ready_reason())
                 drive.streaming = False
+            if drive.bit12_clear_cycles > drive.stale_cycles:
+                self._pending_faults.append(
+                    f"node {drive.node_id}: statusword bit 12 (drive follows the command value) clear for "
+                    f"{drive.bit12_clear_cycles} cycles while enabled (limit {drive.stale_cycles})")
+                drive.bit12_clear_cycles = 0
             self._marks[i] = drive.tpdo1_count
             self._marks2[i] = drive.tpdo2_count
+        if self.rpdo_order["checked"]:
+            self._await_rpdo_echoes()
         self.network.send_message(COB_SYNC, b"")
         self.master_heartbeat.poll(now)
         self.cycle_index += 1
@@ -329,22 +386,23 @@ class Bench:
             emcy=events,
         )
 
+    def wire_report(self) -> dict:
+        """For the record: statusword bit 12 drops per node (transient ones; a persistent one is a fault)
+        and whether the RPDOs' order before each SYNC was confirmed on the wire."""
+        return {"bit12_drops": {d.node_id: d.bit12_drops for d in self.drives}, "rpdo_order": dict(self.rpdo_order)}
+
     def drive_states(self) -> list[str]:
         """CiA 402 state of each drive (drivetrains 1..3) as last decoded."""
         return [d.machine.state.value for d in self.drives]
 
     # ---- the one way down ---------------------------------------------------------------------
     def safe_stop(self, timeout_s: float = 1.0) -> StopReport:
-        """Zero torque → quick stop (enabled drives) → disable voltage on every drive, confirmed by a
-        fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0 on answering
-        drives (the master's heartbeat stops now).
-
-        Never raises an Exception: each step of each drive runs on its own, so one drive's error (a bus
-        error, a corrupted frame's KeyError, anything) is recorded under that drive in the report and
-        the other drives' steps still run. A BaseException (the second Ctrl-C) is left to the caller,
-        whose answer is ``emergency_stop``.
-        """
+        """Zero torque → quick stop (enabled drives), waiting for each drive's own ramp to end (speed
+        below ``can.standstill_rpm``, at most ``can.quick_stop_timeout_s``) → disable voltage on every
+        drive, confirmed by a fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0 on answering
+        drives (the master's heartbeat stops now). Never raises on bus errors."""
         report = StopReport()
+        self._handover.set()
         self.running = False
         self.started = False
         self._attempt(report, None, "watchers", self._disarm_watchers)
@@ -353,10 +411,19 @@ class Bench:
             drive.streaming = False
         now = self._clock()
         for drive in self.drives:
-            self._attempt(report, drive.node_id, "quick stop", lambda d=drive: d.machine.set_goal(
-                Goal.QUICK_STOP if d.machine.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
-                else Goal.DISABLED, now))
-        self._cycle_until_reached(now + timeout_s / 2, report)
+            self._attempt(report, drive.node_id, "quick stop", lambda d=drive: d.begin_stop(now))
+        can_cfg = self.profile.can
+        standstill = can_cfg.standstill_rpm.value
+        self._cycle_until_reached(now + max(can_cfg.quick_stop_timeout_s.value, timeout_s / 2), report,
+                                  lambda d, t: d.stop_settled(standstill, t))
+        for drive in self.drives:
+            if drive.quick_stopping:
+                report.ramp_s[drive.node_id] = None if drive.stop_ramp_s is None else round(drive.stop_ramp_s, 4)
+                if drive.stop_ramp_s is None:
+                    report.problems.append(
+                        f"node {drive.node_id}: quick-stop ramp not seen to end within "
+                        f"{can_cfg.quick_stop_timeout_s.value:g} s (state '{drive.machine.state.value}'); "
+                        "disable voltage sent")
         now = self._clock()
         for drive in self.drives:
             self._attempt(report, drive.node_id, "disable voltage",
@@ -409,7 +476,8 @@ class Bench:
 
     def emergency_stop(self) -> None:
         """The second Ctrl-C: zero torque and disable voltage on every drive at once, no confirmation
-        awaited (the operator asked to get out now). Never raises an Exception."""
+        awaited (the operator asked to get out now). Never raises."""
+        self._handover.set()
         self.running = False
         self.started = False
         now = self._clock()
@@ -435,15 +503,18 @@ class Bench:
         self._attempt(report, None, "SYNC", lambda: self.network.send_message(COB_SYNC, b""))
         self._attempt(report, None, "master heartbeat", lambda: self.master_heartbeat.poll(now))
 
-    def _cycle_until_reached(self, deadline_s: float, report: StopReport) -> set[int]:
+    def _cycle_until_reached(self, deadline_s: float, report: StopReport,
+                             done: Callable[[Epos4Drive, float], bool] | None = None) -> set[int]:
         marks = {d.node_id: d.tpdo1_count for d in self.drives}
         confirmed: set[int] = set()
         while True:
             start = self._clock()
             self._send_stop_cycle(start, report)
+            now = self._clock()
             confirmed = {d.node_id for d in self.drives
                          if self._attempt(report, d.node_id, "confirmation",
-                                          lambda d=d: d.tpdo1_count > marks[d.node_id] and d.machine.reached)}
+                                          lambda d=d, now=now: done(d, now) if done is not None else
+                                          d.tpdo1_count > marks[d.node_id] and d.machine.reached)}
             if len(confirmed) == len(self.drives) or self._clock() > deadline_s:
                 return confirmed
             rest = self.period_s - (self._clock() - start)

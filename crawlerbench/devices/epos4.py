@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import canopen
-from canopen.sdo.exceptions import SdoError
+from canopen.sdo.exceptions import SdoAbortedError, SdoError
 
 from ..config.profile import Profile
 from ..errors import BusError
@@ -128,12 +128,16 @@ class Epos4Drive:
         # bench's watchers parse those frames defensively instead (devices/watchers.py).
         for cob, cb in self._canopen_consumers():
             network.unsubscribe(cob, cb)
-        self.scaling = DriveScaling.from_profile(profile, setup)
+        self.scaling = DriveScaling.from_profile(profile, setup, node_id=node_id)
+        self.expected_polarity = profile.drivetrain_of(node_id).polarity.value
+        self.polarity: int | None = None  # 0x3000:04 bit 0 as read (None: the drive has no such object)
         self.machine = Cia402Machine(node_id, transition_timeout_s)
         self.identity: DriveIdentityReport | None = None
         self.rpdo_cob = cobid.COB_RPDO[0] + node_id
         self.command_permille = 0
-        self.streaming = False  # set once mode display 10 and bit 12 were confirmed
+        self.streaming = False  # set once operation enabled and mode display 10 were confirmed
+        self.bit12_drops = 0  # times statusword bit 12 went clear while streaming (counted in the record)
+        self.bit12_clear_cycles = 0  # consecutive cycles with bit 12 clear while streaming
         self._t1: tuple[int, int, int, float] | None = None
         self._t2: tuple[int, int, float] | None = None
         self._rx1_count = 0
@@ -141,6 +145,8 @@ class Epos4Drive:
         self._rx2_count = 0
         self._seen_rx1 = 0
         self.missed_cycles = 0
+        self._stop_mark: tuple[int, int, float] | None = None  # (TPDO1, TPDO2 counts, time) at quick stop
+        self.stop_ramp_s: float | None = None  # how long the drive's own quick-stop ramp took
         self.malformed = {"TPDO1": 0, "TPDO2": 0}  # frames with a DLC other than the PDO plan's: ignored
         network.subscribe(cobid.COB_TPDO[0] + node_id, self._on_tpdo1)
         network.subscribe(cobid.COB_TPDO[1] + node_id, self._on_tpdo2)
@@ -175,10 +181,31 @@ class Epos4Drive:
         problems = identity_problems(report, self.profile)
         if problems:
             raise DriveMismatchError("; ".join(problems) + " (refusing to enable this drive)")
+        polarity = self.read_polarity()
+        if polarity is not None and polarity != self.expected_polarity:
+            dt = self.profile.drivetrain_of(self.node_id)
+            raise DriveMismatchError(
+                f"node {self.node_id}: 0x3000:04 polarity (bit 0): expected {self.expected_polarity} (profile "
+                f"drivetrains[{dt.drivetrain}].polarity, the setting direction {dt.direction.value:+d} holds for), "
+                f"found {polarity} (refusing to enable this drive; `crawlerbench jog` measures the direction)")
         self.scaling = DriveScaling(
             gear_ratio=self.scaling.gear_ratio, rated_torque_unm=report.motor_rated_torque_unm,
             increments_per_rev=report.encoder_increments_per_rev, limit_nm=self.scaling.limit_nm,
+            direction=self.scaling.direction,
         )
+
+    def read_polarity(self) -> int | None:
+        """0x3000:04 bit 0 (1 = motor direction inverted in the drive), None where the drive has no such
+        object (the SDO is aborted); raises DriveError when the drive does not answer."""
+        try:
+            data = self.node.sdo.upload(od.AXIS_CONFIG, 4)
+        except SdoAbortedError:
+            self.polarity = None
+            return None
+        except SdoError as exc:
+            raise DriveError(f"node {self.node_id}: SDO read 0x3000:04 (polarity) failed: {exc}") from None
+        self.polarity = (data[0] & 1) if data else 0
+        return self.polarity
 
     def _map_pdo(self, comm: int, mapping: int, cob_id: int, entries: tuple[pdo.MappedObject, ...] | None) -> None:
         self._download(comm, 1, _U32, cob_id | 0x80000000, "PDO COB-ID, disabled")
@@ -276,12 +303,10 @@ class Epos4Drive:
 
     @property
     def ready_for_torque(self) -> bool:
-        """Operation enabled, mode display = CST and statusword bit 12 (drive follows the command)."""
+        """Operation enabled and mode display = CST. Statusword bit 12 ("drive follows the command value")
+        is not required: its CST meaning on the EPOS4 is not confirmed; ``send_rpdo`` counts its drops."""
         t1 = self._t1
-        return (
-            t1 is not None and self.machine.state is State.OPERATION_ENABLED
-            and t1[1] == od.MODE_CST and bool(t1[0] & SW_TARGET_FOLLOWED)
-        )
+        return t1 is not None and self.machine.state is State.OPERATION_ENABLED and t1[1] == od.MODE_CST
 
     def not_ready_reason(self) -> str:
         t1 = self._t1
@@ -290,8 +315,6 @@ class Epos4Drive:
         parts = [f"state '{self.machine.state.value}' (statusword 0x{t1[0]:04X})"]
         if t1[1] != od.MODE_CST:
             parts.append(f"mode display {t1[1]}, expected {od.MODE_CST} (CST)")
-        if not t1[0] & SW_TARGET_FOLLOWED:
-            parts.append("statusword bit 12 (drive follows the command value) clear")
         return f"node {self.node_id}: " + ", ".join(parts)
 
     def write_torque(self, torque_nm: float) -> int:
@@ -305,8 +328,52 @@ class Epos4Drive:
         if self.machine.goal is Goal.ENABLED and self.ready_for_torque:
             self.streaming = True
         torque = self.command_permille if (self.streaming and self.ready_for_torque) else 0
+        if self.streaming and self._t1 is not None and not self._t1[0] & SW_TARGET_FOLLOWED:
+            self.bit12_drops += self.bit12_clear_cycles == 0
+            self.bit12_clear_cycles += 1
+        else:
+            self.bit12_clear_cycles = 0
         self.network.send_message(self.rpdo_cob, _RPDO1.pack(cw, torque, od.MODE_CST))
         return torque
+
+    # ---- the stop -----------------------------------------------------------------------------
+    def begin_stop(self, now_s: float) -> None:
+        """First step of the stop: quick stop where the drive may hold torque, disable voltage otherwise."""
+        self.command_permille = 0
+        self.streaming = False
+        self.stop_ramp_s = None
+        if self.machine.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
+            self._stop_mark = (self._rx1_count, self._rx2_count, now_s)
+            self.machine.set_goal(Goal.QUICK_STOP, now_s)
+        else:
+            self._stop_mark = None
+            self.machine.set_goal(Goal.DISABLED, now_s)
+
+    @property
+    def quick_stopping(self) -> bool:
+        """True when ``begin_stop`` sent this drive into its quick-stop ramp."""
+        return self._stop_mark is not None
+
+    def stop_settled(self, standstill_rpm: float, now_s: float) -> bool:
+        """Disable voltage may follow: the quick-stop ramp has ended (QUICK STOP ACTIVE and a speed from
+        after the quick stop below ``standstill_rpm``, or the drive left on its own to switch on disabled /
+        fault); a drive not quick-stopped once its goal is reached. A drive silent since the stop began
+        for longer than the transition timeout is not waited for (disable voltage goes out anyway)."""
+        mark = self._stop_mark
+        if mark is None:
+            return self.machine.reached
+        rx1, rx2, t0 = mark
+        if self._rx1_count == rx1:
+            return now_s - t0 > self.machine.transition_timeout_s
+        if not self.machine.reached:
+            return False
+        if self.machine.state is State.QUICK_STOP_ACTIVE:
+            t2 = self._t2
+            if self._rx2_count == rx2 or t2 is None or abs(t2[1]) > standstill_rpm:
+                return False
+        if self.stop_ramp_s is None:
+            self.stop_ramp_s = now_s - t0
+        return True
 
     def update_staleness(self) -> bool:
         """Once per cycle: True when no TPDO1 arrived for more than ``stale_cycles`` cycles."""

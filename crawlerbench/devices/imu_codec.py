@@ -4,7 +4,8 @@ The real sensor's CAN framing is unknown (docs/can.md), so the profile picks one
 the simulator encodes exactly what the master decodes:
 
 - ``canopen-tpdo``: a CANopen-style PDO at ``can_id`` (default 0x180 + 120), the value at
-  ``byte_offset`` as little-endian ``dtype``; the frame is as long as it needs to be.
+  ``byte_offset`` as ``dtype`` in ``byte_order`` (little-endian, as CANopen; big-endian for sensors
+  that send network order); the frame is as long as it needs to be.
 - ``raw``: the same value layout in an 8-byte frame at any ``can_id``.
 - ``easyprofile``: SYD Dynamics' serial packet (0xAA 0x55, length, 4-byte header
   cmd:7|qos:3|from:11|to:11, payload, CRC16/Modbus) chopped into 8-byte frames at ``can_id``; object
@@ -62,8 +63,14 @@ def _to_unit(rate_rad_s: float, unit: str) -> float:
     return math.degrees(rate_rad_s) if unit == "deg_s" else rate_rad_s
 
 
+def value_struct(dtype: str, byte_order: str = "little") -> struct.Struct:
+    """The struct of one value: ``dtype`` in ``byte_order``."""
+    return struct.Struct(("<" if byte_order == "little" else ">") + _DTYPES[dtype][0][1:])
+
+
 def _value_bytes(framing: ImuFraming, rate_rad_s: float) -> bytes:
-    code, _size, is_int = _DTYPES[framing.dtype]
+    _code, _size, is_int = _DTYPES[framing.dtype]
+    code = value_struct(framing.dtype, framing.byte_order).format
     raw = _to_unit(framing.sign * (rate_rad_s + framing.bias_rad_s), framing.unit) / framing.scale
     if is_int:
         bits = 16 if framing.dtype == "int16" else 32
@@ -105,8 +112,8 @@ class ImuDecoder:
         self.last_timestamp_s: float | None = None
         self.last_sensor_time_us: int | None = None
         self._buf = bytearray()
-        code, size, is_int = _DTYPES[framing.dtype]
-        self._struct = struct.Struct(code)
+        _code, size, is_int = _DTYPES[framing.dtype]
+        self._struct = value_struct(framing.dtype, framing.byte_order)
         self._size = size
         self._is_int = is_int
         self._deg = framing.unit == "deg_s"

@@ -2,7 +2,9 @@
 
 Torque goes out as per mille of the motor rated torque (0x6076, µNm), clamped first to the setup's
 wheel-torque limit and then to the drive's ±2000 ‰; speed comes back in rpm (0x60A9 = rpm) and
-position in encoder increments per motor revolution (0x3000:05).
+position in encoder increments per motor revolution (0x3000:05). ``direction`` (the profile's
+per-drivetrain ±1) flips every quantity, so above this layer +torque always turns a wheel the
+crawler's positive way, whichever way the drivetrain is mounted.
 """
 
 from __future__ import annotations
@@ -22,8 +24,11 @@ class DriveScaling:
     rated_torque_unm: float
     increments_per_rev: float
     limit_nm: float
+    direction: int = 1
 
     def __post_init__(self) -> None:
+        if self.direction not in (-1, 1):
+            raise ValueError(f"DriveScaling.direction: expected -1 or 1, found {self.direction!r}")
         for name in ("gear_ratio", "rated_torque_unm", "increments_per_rev", "limit_nm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -42,22 +47,22 @@ class DriveScaling:
         permille = round(clamped_nm / self.nm_per_permille)
         limit_permille = math.floor(self.limit_nm / self.nm_per_permille + 1e-6)  # never round past the limit
         permille = max(-limit_permille, min(limit_permille, permille))
-        return max(-TORQUE_LIMIT_PERMILLE, min(TORQUE_LIMIT_PERMILLE, permille))
+        return self.direction * max(-TORQUE_LIMIT_PERMILLE, min(TORQUE_LIMIT_PERMILLE, permille))
 
     def permille_to_torque_nm(self, permille: int) -> float:
         """Torque actual ‰ (0x6077) → wheel Nm."""
-        return permille * self.nm_per_permille
+        return self.direction * permille * self.nm_per_permille
 
     def rpm_to_wheel_rad_s(self, motor_rpm: float) -> float:
-        return motor_rpm * (2.0 * math.pi / 60.0) / self.gear_ratio
+        return self.direction * motor_rpm * (2.0 * math.pi / 60.0) / self.gear_ratio
 
     def increments_to_wheel_rad(self, increments: int) -> float:
-        return increments / self.increments_per_rev * (2.0 * math.pi) / self.gear_ratio
+        return self.direction * increments / self.increments_per_rev * (2.0 * math.pi) / self.gear_ratio
 
     @classmethod
     def from_profile(
         cls, profile: Profile, setup: str, rated_torque_unm: float | None = None,
-        increments_per_rev: float | None = None,
+        increments_per_rev: float | None = None, node_id: int | None = None,
     ) -> DriveScaling:
         """The profile's expected scaling, or the values read from the drive when given."""
         ident = profile.can.drive
@@ -68,4 +73,5 @@ class DriveScaling:
                 increments_per_rev if increments_per_rev is not None else ident.encoder_increments_per_rev.value
             ),
             limit_nm=profile.setup(setup).torque_limit_nm.value,
+            direction=1 if node_id is None else profile.drivetrain_of(node_id).direction.value,
         )

@@ -42,9 +42,18 @@ drive:
   torque_max_nm: {value: 84.0, source: "paper: Section 7 (2wd limit, the motors' maximum)"}
 
 drivetrains:
-  - {drivetrain: 1, node_id: {value: 5, source: "convention: lab CAN set-up (design card)"}}
-  - {drivetrain: 2, node_id: {value: 6, source: "convention: lab CAN set-up (design card)"}}
-  - {drivetrain: 3, node_id: {value: 7, source: "convention: lab CAN set-up (design card)"}}
+  - drivetrain: 1
+    node_id: {value: 5, source: "convention: lab CAN set-up (design card)"}
+    direction: {value: 1, source: "guess: not measured yet; crawlerbench jog measures it and --out writes it"}
+    polarity: {value: 0, source: "datasheet: EPOS4 default 0x3000:04 bit 0 = 0 (polarity normal); crawlerbench commission shows the drive's"}
+  - drivetrain: 2
+    node_id: {value: 6, source: "convention: lab CAN set-up (design card)"}
+    direction: {value: 1, source: "guess: not measured yet; crawlerbench jog measures it and --out writes it"}
+    polarity: {value: 0, source: "datasheet: EPOS4 default 0x3000:04 bit 0 = 0 (polarity normal); crawlerbench commission shows the drive's"}
+  - drivetrain: 3
+    node_id: {value: 7, source: "convention: lab CAN set-up (design card)"}
+    direction: {value: 1, source: "guess: not measured yet; crawlerbench jog measures it and --out writes it"}
+    polarity: {value: 0, source: "datasheet: EPOS4 default 0x3000:04 bit 0 = 0 (polarity normal); crawlerbench commission shows the drive's"}
 
 wheels:
   - {b: 91.87, c: 0.07, d: 2.73, e: 1.01, source: "paper: Table 3, wheel 1"}
@@ -109,6 +118,8 @@ can:
   stale_cycles: {value: 5, source: "estimate: 5 cycles without a TPDO is a lost drive"}
   transition_timeout_s: {value: 0.5, source: "estimate: one CiA 402 state change takes a few cycles; 0.5 s is generous"}
   bring_up_timeout_s: {value: 5.0, source: "estimate: from NMT start to torque streaming on all drives"}
+  quick_stop_timeout_s: {value: 2.0, source: "estimate: 8000 rpm on the EPOS4's 10000 rpm/s quick-stop deceleration (0x6085) takes 0.8 s; 2 s is generous"}
+  standstill_rpm: {value: 30.0, source: "estimate: 30 motor rpm = 0.006 rad/s at the wheel through 494:1, well below any trial speed"}
   drive:
     device_type: {value: 0x00020192, source: "datasheet: EPOS4 0x1000 (CiA 402 servo drive)"}
     vendor_id: {value: 0x000000FB, source: "datasheet: maxon vendor ID 0x1018:01"}

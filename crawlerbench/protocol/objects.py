@@ -13,6 +13,7 @@ ERROR_HISTORY = 0x1003
 CONSUMER_HEARTBEAT = 0x1016  # subs 1..2: bits 23..16 producer node id, 15..0 timeout ms
 PRODUCER_HEARTBEAT = 0x1017  # ms
 IDENTITY = 0x1018  # :01 vendor, :02 product, :03 revision, :04 serial
+ERROR_BEHAVIOUR = 0x1029  # :01 communication error: 0 pre-operational (maxon default), 1 no change, 2 stopped
 RPDO_COMM = 0x1400  # + n (0..3)
 RPDO_MAP = 0x1600
 TPDO_COMM = 0x1800
@@ -30,11 +31,13 @@ ABORT_CONNECTION_OPTION = 0x6007  # 3 = quick stop on lost heartbeat
 ERROR_CODE = 0x603F
 CONTROLWORD = 0x6040
 STATUSWORD = 0x6041
-QUICK_STOP_OPTION = 0x605A
+QUICK_STOP_OPTION = 0x605A  # 6 (maxon default): ramp on 0x6085, stay in quick stop active
 MODES_OF_OPERATION = 0x6060
 MODES_DISPLAY = 0x6061
 POSITION_ACTUAL = 0x6064  # increments
 VELOCITY_ACTUAL = 0x606C  # velocity units (rpm by default)
+PROFILE_DECELERATION = 0x6084  # rpm/s: the slow-down ramp of 0x605A = 1, 5
+QUICK_STOP_DECELERATION = 0x6085  # rpm/s: the quick-stop ramp of 0x605A = 2, 6
 TARGET_TORQUE = 0x6071  # per mille of 0x6076
 MOTOR_RATED_TORQUE = 0x6076  # uNm
 TORQUE_ACTUAL = 0x6077  # per mille of 0x6076

@@ -1,8 +1,9 @@
 """The CiA 402 power state machine of a simulated drive: controlword in, statusword and torque gate out.
 
 Pure logic, no bus and no clock: the drive feeds it controlwords, faults and elapsed time, and asks it
-whether torque may flow. Quick stop ramps the torque to zero over ``quick_stop_ramp_s`` (0x605A decides
-whether the drive then stays in QUICK STOP ACTIVE or drops to SWITCH ON DISABLED).
+whether torque may flow. Quick stop starts the drive's own ramp (``ramping``; the drive brakes its motor
+along the quick-stop deceleration and calls ``end_ramp`` at standstill); 0x605A decides whether the
+drive then stays in QUICK STOP ACTIVE (5, 6) or drops to SWITCH ON DISABLED (1, 2); 0 cuts at once.
 """
 
 from __future__ import annotations
@@ -54,11 +55,11 @@ _STATUS_BITS = {
 class Cia402:
     """One drive's power state; ``torque_gate`` is the factor (0..1) applied to the commanded torque."""
 
-    def __init__(self, quick_stop_ramp_s: float = 0.02):
+    def __init__(self) -> None:
         self.state = State.NOT_READY
-        self.quick_stop_ramp_s = quick_stop_ramp_s
         self.quick_stop_option = 6
         self.torque_gate = 0.0
+        self.ramping = False  # in QUICK STOP ACTIVE, the drive's own braking ramp is still running
         self._last_cw = 0
         self._qs_stay = True
 
@@ -66,6 +67,7 @@ class Cia402:
         """Self-test passed: the drive waits in SWITCH ON DISABLED (transitions 0 and 1)."""
         self.state = State.SWITCH_ON_DISABLED
         self.torque_gate = 0.0
+        self.ramping = False
         self._last_cw = 0
 
     def controlword(self, cw: int) -> None:
@@ -108,7 +110,7 @@ class Cia402:
         elif s == State.QUICK_STOP_ACTIVE:
             if disable_voltage:
                 self._off(State.SWITCH_ON_DISABLED)
-            elif enable and self._qs_stay and self.torque_gate == 0.0:
+            elif enable and self._qs_stay and not self.ramping:
                 self._enable()
 
     def _enable(self) -> None:
@@ -118,6 +120,7 @@ class Cia402:
     def _off(self, state: State) -> None:
         self.state = state
         self.torque_gate = 0.0
+        self.ramping = False
 
     def start_quick_stop(self) -> None:
         """Quick stop per 0x605A: 0 = torque off at once; 1/2 ramp then disable; 5/6 ramp and stay."""
@@ -131,6 +134,8 @@ class Cia402:
             return
         self._qs_stay = option >= 5
         self.state = State.QUICK_STOP_ACTIVE
+        self.torque_gate = 0.0  # the command no longer acts: the drive brakes on its own ramp
+        self.ramping = True
 
     def disable_voltage(self) -> None:
         """Communication-loss action 2 (0x6007): power stage off, torque gone at once."""
@@ -141,20 +146,20 @@ class Cia402:
         """A drive fault: torque off at once, FAULT until a fault reset (bit 7 rising edge)."""
         self.state = State.FAULT
         self.torque_gate = 0.0
+        self.ramping = False
 
-    def advance(self, dt_s: float) -> None:
-        """Progress the quick-stop ramp by ``dt_s`` of plant time."""
-        if self.state != State.QUICK_STOP_ACTIVE or self.torque_gate <= 0.0:
+    def end_ramp(self) -> None:
+        """The drive reached standstill on its quick-stop ramp: stay (5, 6) or drop to SWITCH ON DISABLED."""
+        if self.state != State.QUICK_STOP_ACTIVE or not self.ramping:
             return
-        step = dt_s / self.quick_stop_ramp_s if self.quick_stop_ramp_s > 0 else 1.0
-        self.torque_gate = max(0.0, self.torque_gate - step)
-        if self.torque_gate == 0.0 and not self._qs_stay:
+        self.ramping = False
+        if not self._qs_stay:
             self.state = State.SWITCH_ON_DISABLED
 
     def statusword(self, mode_display: int) -> int:
         sw = _STATUS_BITS[self.state] | SW_REMOTE
         if self.state == State.OPERATION_ENABLED and mode_display in CYCLIC_SYNC_MODES:
             sw |= SW_TARGET_FOLLOWED | SW_TARGET_REACHED
-        if self.state == State.QUICK_STOP_ACTIVE and self.torque_gate == 0.0:
+        if self.state == State.QUICK_STOP_ACTIVE and not self.ramping:
             sw |= SW_TARGET_REACHED
         return sw

@@ -72,6 +72,7 @@ class DriveStatus:
     applied_torque_nm: float
     error_code: int
     silent: bool
+    ramps_cut: tuple[float, ...] = ()
 
 
 def _error_register_bits(code: int) -> int:
@@ -113,8 +114,55 @@ class _PdoConfig:
     tpdos: tuple[_Tpdo, ...]
 
 
+class _QuickStopRamp:
+    """The drive's own speed control during a quick stop: the reference falls from the speed at the start
+    to zero at the deceleration, a PI loop brakes the motor along it (gains from the free wheel's response,
+    a guess: maxon's controller is tuned on the real motor). Ends at standstill once the reference is zero,
+    or ``overrun_s`` later (a wheel held by the plant). What the EPOS4 applies at standstill in QUICK STOP
+    ACTIVE is not public: the simulated drive applies nothing after the ramp."""
+
+    def __init__(self, rpm_per_permille_s: float, standstill_rpm: float = 5.0, overrun_s: float = 0.5):
+        self.rpm_per_permille_s = rpm_per_permille_s
+        self.standstill_rpm = standstill_rpm
+        self.overrun_s = overrun_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.ref_rpm: float | None = None
+        self.integral = 0.0
+        self.dt_s = 0.01
+        self.at_zero_s = 0.0
+
+    def _kp(self) -> float:
+        return 0.5 / (max(self.dt_s, 1e-4) * self.rpm_per_permille_s)
+
+    def braking_permille(self, motor_rpm: float) -> float:
+        if self.ref_rpm is None:
+            return 0.0
+        return -self._kp() * (motor_rpm - self.ref_rpm) - self.integral
+
+    def advance(self, dt_s: float, decel_rpm_s: float, motor_rpm: float) -> bool:
+        """One step of plant time; True when the ramp has ended."""
+        if self.ref_rpm is None:
+            self.ref_rpm = motor_rpm
+            return False
+        self.dt_s = dt_s
+        step = max(decel_rpm_s, 1.0) * dt_s
+        self.ref_rpm = math.copysign(max(0.0, abs(self.ref_rpm) - step), self.ref_rpm)
+        self.integral += self._kp() * (motor_rpm - self.ref_rpm) * dt_s / (10.0 * max(dt_s, 1e-4))
+        if self.ref_rpm != 0.0:
+            return False
+        self.at_zero_s += dt_s
+        return abs(motor_rpm) <= self.standstill_rpm or self.at_zero_s >= self.overrun_s
+
+
 class SimulatedEpos4:
-    """One EPOS4 at ``node_id`` driving wheel ``drivetrain`` (1..3). ``driven=False``: motor decoupled."""
+    """One EPOS4 at ``node_id`` driving wheel ``drivetrain`` (1..3). ``driven=False``: motor decoupled.
+
+    The profile it is built from describes the simulated robot: its drivetrain ``direction`` and ``polarity``
+    make the mounting (``mount``), so a master with another profile finds a mirrored drivetrain as on a
+    real robot.
+    """
 
     def __init__(
         self,
@@ -124,7 +172,6 @@ class SimulatedEpos4:
         network: SimNetwork,
         lock: threading.RLock,
         driven: bool = True,
-        quick_stop_ramp_s: float = 0.02,
         od: ObjectDictionary | None = None,
     ):
         self.profile = profile
@@ -135,13 +182,22 @@ class SimulatedEpos4:
         self.lock = lock
         self.gear = profile.drive.gear_internal.value * profile.drive.gear_shaft.value
         self.od = od if od is not None else build_object_dictionary(profile, node_id)  # od: plant --od FILE
+        train = profile.drivetrain_of(node_id)
+        polarity = train.polarity.value
+        with contextlib.suppress(KeyError):
+            self.od[eo.AXIS_CONFIG][4].default = polarity  # the drive as the profile describes it
+        # the mounting: the profile describes this robot, so its direction holds under its polarity
+        self.mount = train.direction.value * (-1 if polarity else 1)
         self.node = LocalNode(node_id, self.od)
-        self.cia = Cia402(quick_stop_ramp_s)
+        self.cia = Cia402()
         self.nmt_state = NMT_INITIALISING
         self.mode_display = 0
         self.on_period_change: list[Callable[[float], None]] = []  # called with the period (s) on 0x60C2 writes
         self.on_state_change: Callable[[], None] | None = None  # after RPDOs and SYNC (the plant's epoch)
         self._velocity_rpm = 0
+        self._motor_rpm = 0.0  # unrounded, for the drive's own speed control during a quick-stop ramp
+        self._ramp = _QuickStopRamp(self._rpm_per_permille_s(profile))
+        self.ramps_cut: list[float] = []  # motor rpm at each ramp a controlword ended before its reference hit 0
         self._position_inc = 0
         self._error_code = 0
         self._error_register = 0
@@ -237,8 +293,10 @@ class SimulatedEpos4:
         elif eo.RPDO_MAP <= index <= eo.RPDO_MAP + 3 or eo.TPDO_MAP <= index <= eo.TPDO_MAP + 3:
             self._check_map_write(index, subindex, value)
         elif index == eo.CONTROLWORD:
-            was_fault = self.cia.state == State.FAULT
+            was_fault, was_ramping = self.cia.state == State.FAULT, self.cia.ramping
             self.cia.controlword(value)
+            if was_ramping and not self.cia.ramping and self._ramp.ref_rpm != 0.0:  # ended mid-descent
+                self.ramps_cut.append(round(self._motor_rpm, 1))
             if was_fault and self.cia.state != State.FAULT:
                 self._error_code = 0
                 self._error_register = 0
@@ -343,7 +401,11 @@ class SimulatedEpos4:
 
     @property
     def applied_torque_permille(self) -> float:
-        """The torque the motor produces in ‰: gated by CiA 402, CST only, saturated, quantised input."""
+        """The torque the motor produces in ‰: gated by CiA 402, CST only, saturated, quantised input;
+        during a quick-stop ramp the drive's own braking torque instead."""
+        if self.cia.ramping:
+            limit = self.permille_limit()
+            return max(-limit, min(limit, self._ramp.braking_permille(self._motor_rpm)))
         if self.mode_display != eo.MODE_CST or self.cia.torque_gate <= 0.0:
             return 0.0
         cmd = self.target_torque_permille + int(self.raw(0x60B2))
@@ -355,7 +417,17 @@ class SimulatedEpos4:
         """Torque at the wheel shaft, Nm (zero when the motor is decoupled in this setup)."""
         if not self.driven:
             return 0.0
-        return self.applied_torque_permille / 1000.0 * self.rated_torque_unm() * 1e-6 * self.gear
+        return (self.wheel_sign() * self.applied_torque_permille / 1000.0 * self.rated_torque_unm()
+                * 1e-6 * self.gear)
+
+    def wheel_sign(self) -> int:
+        """The drive's frame (command and actual values) → the wheel's: the drivetrain's mounting times the
+        polarity 0x3000:04 bit 0 (1 inverts the motor's direction inside the drive)."""
+        try:
+            inverted = self.raw(eo.AXIS_CONFIG, 4) & 1
+        except KeyError:  # a dictionary without the polarity object
+            inverted = 0
+        return -self.mount if inverted else self.mount
 
     @property
     def torque_actual_permille(self) -> int:
@@ -363,9 +435,10 @@ class SimulatedEpos4:
 
     def set_wheel(self, omega_rad_s: float, angle_rad: float) -> None:
         """Encoder values from the plant's wheel state: rpm (0x60A9) and increments (0x3000:05) at the motor."""
-        motor_rad_s = omega_rad_s * self.gear
-        self._velocity_rpm = round(motor_rad_s * 60.0 / (2.0 * math.pi))
-        inc = math.floor(angle_rad * self.gear / (2.0 * math.pi) * self.raw(eo.AXIS_CONFIG, 5))
+        motor_rad_s = self.wheel_sign() * omega_rad_s * self.gear
+        self._motor_rpm = motor_rad_s * 60.0 / (2.0 * math.pi)
+        self._velocity_rpm = round(self._motor_rpm)
+        inc = math.floor(self.wheel_sign() * angle_rad * self.gear / (2.0 * math.pi) * self.raw(eo.AXIS_CONFIG, 5))
         self._position_inc = ((inc + 2**31) % 2**32) - 2**31
 
     # ---------------------------------------------------------------- NMT, boot, reset
@@ -389,8 +462,9 @@ class SimulatedEpos4:
         self._last_tpdo.clear()
         self._sync_count = [0, 0, 0, 0]
         if application:
-            self.cia = Cia402(self.cia.quick_stop_ramp_s)
+            self.cia = Cia402()
             self.cia.power_on()
+            self._ramp.reset()
             self.mode_display = 0
             self._error_code = 0
             self._error_register = 0
@@ -463,7 +537,8 @@ class SimulatedEpos4:
                         self._send_tpdo(tpdo, only_if_changed=True, now=now)
 
     def communication_lost(self) -> None:
-        """Heartbeat consumer timeout: EMCY 0x8130, then the action of 0x6007 (3 = quick stop)."""
+        """Heartbeat consumer timeout: EMCY 0x8130, the action of 0x6007 (3 = quick stop), then the NMT
+        reaction of 0x1029:01 (0 = pre-operational, maxon's default: the PDOs stop; 1 none; 2 stopped)."""
         with self.lock:
             self._raise_error(EMCY_HEARTBEAT_LOST, emit=True)
             action = self.raw(eo.ABORT_CONNECTION_OPTION)
@@ -473,6 +548,14 @@ class SimulatedEpos4:
                 self.cia.disable_voltage()
             elif action == 3:
                 self.cia.start_quick_stop()
+            try:
+                behaviour = self.raw(eo.ERROR_BEHAVIOUR, 1)
+            except KeyError:  # a dictionary without 0x1029
+                return
+            if behaviour == 0 and self.nmt_state == NMT_OPERATIONAL:
+                self.nmt_state = NMT_PRE_OPERATIONAL
+            elif behaviour == 2:
+                self.nmt_state = NMT_STOPPED
 
     # ---------------------------------------------------------------- errors
     def _raise_error(self, code: int, emit: bool, manufacturer: bytes = b"") -> None:
@@ -633,9 +716,20 @@ class SimulatedEpos4:
             self.on_state_change()
 
     def advance(self, dt_s: float) -> None:
-        """Plant time passes: progress the quick-stop ramp."""
+        """Plant time passes: progress the quick-stop ramp (0x6085, or 0x6084 for 0x605A = 1, 5)."""
         with self.lock:
-            self.cia.advance(dt_s)
+            if not self.cia.ramping:
+                self._ramp.reset()
+                return
+            option = self.cia.quick_stop_option
+            decel = self.raw(eo.PROFILE_DECELERATION if option in (1, 5) else eo.QUICK_STOP_DECELERATION)
+            if self._ramp.advance(dt_s, float(decel), self._motor_rpm):
+                self.cia.end_ramp()
+
+    def _rpm_per_permille_s(self, profile: Profile) -> float:
+        """Motor rpm/s that 1 ‰ gives a free wheel (J_w only): the scale of the drive's brake gain."""
+        wheel_nm = self.raw(eo.MOTOR_RATED_TORQUE) * 1e-9 * self.gear
+        return wheel_nm / profile.crawler.wheel_inertia_kgm2.value * self.gear * 60.0 / (2.0 * math.pi)
 
     def status(self) -> DriveStatus:
         with self.lock:
@@ -651,4 +745,5 @@ class SimulatedEpos4:
                 applied_torque_nm=self.applied_torque_nm,
                 error_code=self._error_code,
                 silent=self.silent,
+                ramps_cut=tuple(self.ramps_cut),
             )

@@ -28,6 +28,7 @@ SUPPORTED_MODES_EPOS4 = 0x3A5  # PP, PV, HM, CSP, CSV, CST (maxon DCF)
 DEFAULT_TPDO_TRANSMISSION = 1  # every SYNC
 DEFAULT_RPDO_TRANSMISSION = 255  # asynchronous: applied on reception
 MAPPING_ENTRIES = 8
+DEFAULT_DECELERATION_RPM_S = 50000  # guess: 0x6084 / 0x6085 of an EPOS4 set for a short stop (read it on the drive)
 SIM_MAX_MOTOR_SPEED_RPM = 10000  # guess: 0x6080 of an EC motor of this size (maxon's DCF default: 50000)
 
 
@@ -122,6 +123,10 @@ def _identity_objects(od: ObjectDictionary, profile: Profile, node_id: int) -> N
         _var("consumer_2", eo.CONSUMER_HEARTBEAT, 2, dt.UNSIGNED32, "rw", 0),
     ]))
     add(_var("producer_heartbeat_time", eo.PRODUCER_HEARTBEAT, 0, dt.UNSIGNED16, "rw", 0))
+    add(_record("error_behavior", eo.ERROR_BEHAVIOUR, [  # maxon's DCF: :01 = 0, pre-operational on a comm error
+        _var("highest_sub_index", eo.ERROR_BEHAVIOUR, 0, dt.UNSIGNED8, "ro", 1),
+        _var("communication_error", eo.ERROR_BEHAVIOUR, 1, dt.UNSIGNED8, "rw", 0),
+    ]))
     revision = ident.revision.value if ident.revision.value is not None else SIM_REVISION
     add(_record("identity", eo.IDENTITY, [
         _var("number_of_entries", eo.IDENTITY, 0, dt.UNSIGNED8, "ro", 4),
@@ -181,6 +186,9 @@ def _drive_objects(od: ObjectDictionary, profile: Profile) -> None:
     add(_var("controlword", eo.CONTROLWORD, 0, dt.UNSIGNED16, "rw", 0, mappable=True))
     add(_var("statusword", eo.STATUSWORD, 0, dt.UNSIGNED16, "ro", 0, mappable=True))
     add(_var("quick_stop_option_code", eo.QUICK_STOP_OPTION, 0, dt.INTEGER16, "rw", 6))
+    for index, name in ((eo.PROFILE_DECELERATION, "profile_deceleration"),
+                        (eo.QUICK_STOP_DECELERATION, "quick_stop_deceleration")):
+        add(_var(name, index, 0, dt.UNSIGNED32, "rw", DEFAULT_DECELERATION_RPM_S))
     add(_var("modes_of_operation", eo.MODES_OF_OPERATION, 0, dt.INTEGER8, "rw", 0, mappable=True))
     add(_var("modes_of_operation_display", eo.MODES_DISPLAY, 0, dt.INTEGER8, "ro", 0, mappable=True))
     add(_var("position_actual_value", eo.POSITION_ACTUAL, 0, dt.INTEGER32, "ro", 0, mappable=True))

@@ -18,6 +18,8 @@ until then it reads 0.
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import threading
 import time
 from dataclasses import dataclass
@@ -34,7 +36,7 @@ from .cia402 import State
 from .epos4 import DriveStatus, SimulatedEpos4
 from .epos4_od import od_from_file
 from .faults import DEFAULT_DRIVE_FAULT_CODE, DEFAULT_EMCY_CODE, FaultGate, FaultSchedule, describe
-from .imu import SimulatedImu
+from .imu import ImuDecoys, SimulatedImu
 from .wire import SimNetwork
 
 SHORT_STATE = {
@@ -115,8 +117,8 @@ class SimulatedPlant:
         owns_bus: bool = True,
         tick_s: float = 0.002,
         physics_step_s: float = 0.01,
-        quick_stop_ramp_s: float = 0.02,
         record: bool = False,
+        imu_decoys: bool = False,  # periodic frames that are not the rate, for imu-sniff to reject
         od_file: str | None = None,
     ):
         self.profile = profile
@@ -142,14 +144,14 @@ class SimulatedPlant:
             od = None
             if od_file is not None:  # the drives' dictionary from a vendor's EDS/DCF (plant --od)
                 od, self.od_added = od_from_file(od_file, profile, node_id)
-            drive = SimulatedEpos4(profile, node_id, dt, self.network, self.lock, driven=dt in driven,
-                                   quick_stop_ramp_s=quick_stop_ramp_s, od=od)
+            drive = SimulatedEpos4(profile, node_id, dt, self.network, self.lock, driven=dt in driven, od=od)
             drive.on_period_change.append(self._set_period)
             drive.on_state_change = self._check_epoch
             self.drives[node_id] = drive
         self.imu = SimulatedImu(self.network, profile.can.imu, profile.can.imu_node_id.value,
                                 profile.sensors.imu_rate_hz.value, self.physics.imu_rate, self.lock,
                                 heartbeat_s=profile.can.drive_heartbeat_ms.value / 1000.0)
+        self.decoys = ImuDecoys(self.network, profile.can.imu_node_id.value, seed=seed) if imu_decoys else None
         self.period_s = 1.0 / profile.controllers.rate_hz.value
         self.t_s = 0.0
         self.epoch_s: float | None = None
@@ -178,6 +180,7 @@ class SimulatedPlant:
     # ---------------------------------------------------------------- life cycle
     def start(self) -> SimulatedPlant:
         """Attach to the bus, boot every device (boot-up frames), start the ticker thread."""
+        self._warm_up()
         connect(self.network)
         self._wall0 = time.monotonic()
         for drive in self.drives.values():
@@ -189,6 +192,13 @@ class SimulatedPlant:
         self._thread = threading.Thread(target=self._run, name="sim-plant", daemon=True)
         self._thread.start()
         return self
+
+    def _warm_up(self) -> None:
+        """One step of a copy of the physics before the clock starts: a compiled kernel's first call
+        (numba loading or compiling, about 1 s) must not fall inside the plant's lock, where it would
+        stall heartbeats and SDO answers during the master's bring-up."""
+        with contextlib.suppress(Exception):
+            copy.deepcopy(self.physics).step(np.zeros(3), self.period_s, 0.0)
 
     def stop(self) -> None:
         """Stop the ticker and the notifier; shut the bus down when the plant owns it."""
@@ -218,6 +228,8 @@ class SimulatedPlant:
                     self._advance_to(now - self._wall0)
                     last_physics = now
                 self.imu.poll(now - self._wall0)
+                if self.decoys is not None:
+                    self.decoys.poll(now - self._wall0)
             elif now - self._last_sync_wall > 2 * self.period_s:
                 # lock-step without SYNC: plant time stands still, but a drive's own reactions (the quick-stop
                 # ramp after a heartbeat timeout) run on the drive's clock
@@ -279,6 +291,8 @@ class SimulatedPlant:
                 if self.syncs > 0:
                     self._advance(self.period_s)
                 self.imu.poll(self.t_s)
+                if self.decoys is not None:
+                    self.decoys.poll(self.t_s)
             else:
                 self._advance_to(time.monotonic() - self._wall0)
             self.syncs += 1

@@ -471,6 +471,7 @@ def _shut_down(opts: RunOptions, run: TrialRun, guard: InterruptGuard) -> None:
     guard.enter("record")
     if bench is not None:
         run.record["malformed_frames"] = bench.malformed_frames()
+        run.record["bench"] = bench.wire_report()  # bit 12 drops, RPDO order before SYNC
         bench.close()
     if run.sim_plant is not None:
         run.record["sim_final"] = _sim_final_state(run.sim_plant)
@@ -567,9 +568,10 @@ def _say(opts: RunOptions, text: str) -> None:
 def stop_section(report: StopReport | None) -> dict:
     """The record's safe_stop: per node confirmed / final state / the steps that raised; all problems."""
     if report is None:  # the emergency path: nothing waited for, nothing confirmed
-        return {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"], "errors": {}}
+        return {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"], "errors": {},
+                "ramp_s": {}}
     return {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems,
-            "errors": report.errors}
+            "errors": report.errors, "ramp_s": report.ramp_s}  # ramp_s: each quick-stopped drive's own ramp
 
 
 def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...],

@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from crawlerbench.bus import BusSettings
 from crawlerbench.devices.bench import Bench, BringUpError, cycle_ms_for
 from crawlerbench.devices.cia402 import State
 from crawlerbench.devices.epos4 import DriveError, DriveMismatchError
@@ -182,8 +183,23 @@ def test_wrong_vendor_is_named(make_peers, make_bench) -> None:
         make_bench("3wd").bring_up()
 
 
-@pytest.mark.parametrize(("attr", "value", "needle"), [("report_mode", 9, "mode display 9, expected 10"),
-                                                     ("follow_bit12", False, "bit 12")])
+def test_statusword_bit_12_is_not_needed_to_enable_but_a_persistent_drop_is_a_fault(make_peers, make_bench,
+                                                                                   profile) -> None:
+    """Bit 12's CST meaning on the EPOS4 is not confirmed: a drive that never sets it still enables; once
+    streaming, a drop for a cycle is counted for the record and one that persists stops the run."""
+    peers = make_peers()
+    peers.drives[6].follow_bit12 = False
+    bench = make_bench("3wd")
+    bench.bring_up(timeout_s=2.0)
+    ms = []
+    for _ in range(profile.can.stale_cycles.value + 4):
+        ms.append(bench.cycle([5.0] * 3))
+        time.sleep(bench.period_s)
+    assert any("node 6: statusword bit 12" in f and "clear for" in f for m in ms for f in m.faults)
+    assert bench.wire_report()["bit12_drops"][6] >= 1 and bench.wire_report()["bit12_drops"][5] == 0
+
+
+@pytest.mark.parametrize(("attr", "value", "needle"), [("report_mode", 9, "mode display 9, expected 10")])
 def test_cst_not_confirmed_means_no_torque(make_peers, make_bench, attr: str, value: object, needle: str) -> None:
     peers = make_peers()
     setattr(peers.drives[6], attr, value)
@@ -281,3 +297,31 @@ def test_imu_watchdog_counts_cycles_so_a_late_master_does_not_blame_the_imu(make
     # the last sample may have come in before or after the first of these reads: stale after limit + 1 or + 2
     assert ms[-1].imu_stale and any(f.startswith((f"IMU: no sample for {limit + 1} cycles",
                                                   f"IMU: no sample for {limit + 2} cycles")) for f in ms[-1].faults)
+
+
+def test_rpdo_order_is_confirmed_on_a_bus_that_echoes_own_frames(make_peers, channel, profile) -> None:
+    """SocketCAN with receive_own_messages echoes each frame once sent (python-can's virtual bus does the
+    same): the SYNC waits for the RPDOs' echoes; without the echo the record says the order is unchecked."""
+    make_peers()
+    settings = BusSettings("virtual", channel, None, extra={"receive_own_messages": True})
+    with Bench.open(settings, profile, "3wd", rate_hz=100.0) as bench:
+        bench.bring_up()
+        _run(bench, [1.0] * 3, 10)
+        order = bench.wire_report()["rpdo_order"]
+        assert order["checked"] and order["cycles"] >= 10 and order["late"] <= order["cycles"] // 2
+    with Bench.open(BusSettings("virtual", channel, None), profile, "3wd", rate_hz=100.0) as bench:
+        assert bench.wire_report()["rpdo_order"] == {"checked": False, "why": bench.rpdo_order["why"]}
+        assert "not confirmed" in bench.rpdo_order["why"]
+
+
+def test_master_heartbeat_continues_between_bring_up_and_the_first_cycle(make_peers, make_bench, profile) -> None:
+    peers = make_peers()
+    seen: list[float] = []
+    peers.network.subscribe(0x700 + profile.can.master_node_id.value, lambda *a: seen.append(time.monotonic()))
+    bench = make_bench("3wd")
+    bench.bring_up()
+    before = len(seen)
+    time.sleep(3 * profile.can.master_heartbeat_ms.value / 1000.0)  # the runner sets up; no cycle yet
+    assert len(seen) >= before + 2
+    _run(bench, [0.0] * 3, 2)  # the loop took over: the hand-over thread has stopped
+    assert not any(t.name == "bench-heartbeat-handover" and t.is_alive() for t in __import__("threading").enumerate())

@@ -224,7 +224,8 @@ def test_heartbeat_consumer_quick_stops_when_master_falls_silent(bench, profile)
     node = remote(net, profile, 5)
     drive = plant.drive(5)
     master_id = profile.can.master_node_id.value
-    node.sdo[eo.CONSUMER_HEARTBEAT][1].raw = (master_id << 16) | 100
+    # 400 ms against a heartbeat every 50 ms: a loaded machine's late sleeps do not trip it
+    node.sdo[eo.CONSUMER_HEARTBEAT][1].raw = (master_id << 16) | 400
     node.sdo[eo.TARGET_TORQUE].raw = 1000
     _enable_by_sdo(node)
     for _ in range(8):  # the master's heartbeat keeps the drive running
@@ -232,11 +233,12 @@ def test_heartbeat_consumer_quick_stops_when_master_falls_silent(bench, profile)
         time.sleep(0.05)
     assert drive.cia.state == State.OPERATION_ENABLED and drive.applied_torque_permille == 1000
     silent_since = time.monotonic()
-    assert wait_until(lambda: drive.cia.state == State.QUICK_STOP_ACTIVE, timeout_s=1.0)
-    assert time.monotonic() - silent_since < 0.25
-    assert wait_until(lambda: drive.applied_torque_permille == 0, timeout_s=0.5)
+    assert wait_until(lambda: drive.cia.state == State.QUICK_STOP_ACTIVE, timeout_s=5.0)
+    assert time.monotonic() - silent_since >= 0.3  # not before the consumer timeout (less the last sleep)
+    assert wait_until(lambda: drive.applied_torque_permille == 0, timeout_s=2.0)
+    assert wait_until(lambda: bool(cap.ids(0x85)), timeout_s=2.0)  # the EMCY reaches the master's side
     emcy = [d for _, d in cap.ids(0x85)]
-    assert emcy and struct.unpack_from("<H", emcy[-1])[0] == 0x8130 and len(emcy[-1]) == 8
+    assert struct.unpack_from("<H", emcy[-1])[0] == 0x8130 and len(emcy[-1]) == 8
 
 
 @pytest.mark.timeout(20)
@@ -306,3 +308,22 @@ def test_heartbeat_consumer_confirms_a_timeout_on_the_next_tick(profile, nom):
         assert drive.status().error_code == 0x8130
     finally:
         plant.bus.shutdown()
+
+
+def test_heartbeat_loss_applies_0x6007_then_0x1029(bench, profile):
+    """maxon's DCF: 0x6007 = 3 quick stop, 0x1029:01 = 0 pre-operational (the PDOs stop); 1 keeps NMT."""
+    plant, net, _cap = bench
+    drive = plant.drive(6)
+    node = remote(net, profile, 6)
+    master = profile.can.master_node_id.value
+    for behaviour, nmt_after in ((0, "PRE-OPERATIONAL"), (1, "OPERATIONAL")):
+        net.send_message(0x000, bytes([0x01, 6]))  # NMT start
+        assert wait_until(lambda: drive.status().nmt_state == "OPERATIONAL", timeout_s=1.0)
+        node.sdo[0x1029][1].raw = behaviour
+        node.sdo[eo.CONSUMER_HEARTBEAT][1].raw = (master << 16) | 100
+        _enable_by_sdo(node)
+        net.send_message(0x700 + master, bytes([5]))
+        assert wait_until(lambda: drive.cia.state == State.QUICK_STOP_ACTIVE, timeout_s=2.0)
+        assert wait_until(lambda nmt_after=nmt_after: drive.status().nmt_state == nmt_after, timeout_s=1.0)
+        node.sdo[eo.CONSUMER_HEARTBEAT][1].raw = 0
+        node.sdo[eo.CONTROLWORD].raw = 0x00

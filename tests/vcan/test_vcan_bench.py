@@ -481,7 +481,7 @@ def test_sigkill_master_drives_quick_stop_by_their_heartbeat_consumer(pool, plan
     for x in doc["drives"]:
         assert x["state"] in ("QUICK_STOP_ACTIVE", "SWITCH_ON_DISABLED"), x
         assert x["error_code"] == EMCY_HEARTBEAT_LOST, x
-        assert x["applied_torque_nm"] == 0.0 and x["nmt_state"] == "OPERATIONAL", x
+        assert x["applied_torque_nm"] == 0.0 and x["nmt_state"] == "PRE-OPERATIONAL", x  # 0x1029:01 = 0 (maxon DCF)
         after_kill = x["left_enabled_at"] - t_kill
         _timing(f"  node {x['node_id']}: left OPERATION ENABLED {after_kill * 1e3:.0f} ms after SIGKILL "
                 f"(status file), now {x['state']}")

@@ -1,0 +1,218 @@
+"""`crawlerbench imu-sniff`: listen, list the periodic frames, find the IMU's rate field, propose `can.imu`.
+
+Schedule: still (``--still-s``), motion (``--motion-s``), still again (half as long). The motion is a
+jog of the crawler by the bench itself (``--jog``: every driven wheel at ``--fraction`` of the setup's
+limit; the crawler rate from the wheel speeds is the reference), or the operator turning the sensor
+or the crawler (``--rate R``: about R rad/s, its sign the positive way; without it the fields are only
+ranked and the scale stays unknown). ``--no-input`` follows the schedule without prompts.
+Exit 0: a field tracks the motion (and ``--out`` was written); 1: none does, or no reference;
+2: bad input; 3: bus or drives missing.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import can
+import numpy as np
+import typer
+
+from ..bus import connect_network
+from ..config import load_profile
+from ..config.profile import Profile
+from ..devices.bench import Bench
+from ..devices.epos4 import DriveError
+from ..devices.imu_sniff import Candidate, candidates, periodic_ids, sampled_reference, step_reference, tracks
+from ..devices.jog import JogError, missing_drives, stop_bench
+from ..protocol import cobid
+from ..protocol.nmt import NMT_START
+from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
+from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, console, err_console, guarded
+from .profile_out import write_profile
+
+Say = Callable[[str], None]
+
+
+class _Collector(can.Listener):
+    """Every data frame the bus delivers, with its monotonic reception time."""
+
+    def __init__(self) -> None:
+        self.frames: list[tuple[float, int, bytes]] = []
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if not (msg.is_error_frame or msg.is_remote_frame):
+            self.frames.append((time.monotonic(), msg.arbitration_id, bytes(msg.data)))
+
+
+def _own_ids(prof: Profile) -> set[int]:
+    """The IDs of the drives, the master and the protocol itself: never the IMU's rate."""
+    ids = {cobid.COB_SYNC, cobid.COB_NMT, cobid.COB_HEARTBEAT + prof.can.master_node_id.value}
+    for k in (1, 2, 3):
+        n = prof.node_id(k)
+        ids |= {cobid.emcy(n), cobid.heartbeat(n), cobid.sdo_response(n), cobid.sdo_request(n)}
+        ids |= {base + n for base in (*cobid.COB_TPDO, *cobid.COB_RPDO)}
+    return ids
+
+
+def _jog_motion(bench: Bench, prof: Profile, setup: str, fraction: float, windows: tuple[float, float, float],
+                say: Say) -> tuple[np.ndarray, np.ndarray]:
+    """Still, every driven wheel at ``fraction`` of the limit, still: the crawler rate the wheels report."""
+    driven = [k - 1 for k in prof.setup(setup).driven]
+    torque = np.zeros(3)
+    torque[driven] = fraction * prof.setup(setup).torque_limit_nm.value
+    radius = prof.crawler.wheel_radius_m.value / (prof.crawler.member_diameter_m.value / 2)
+    times, rates = [], []
+    bench.bring_up()
+    for phase, (seconds, command) in enumerate(zip(windows, (np.zeros(3), torque, np.zeros(3)), strict=True)):
+        say(["still", f"jog: {command[driven[0]]:.3g} Nm on drivetrains {prof.setup(setup).driven}", "still"][phase]
+            + f" for {seconds:g} s")
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            start = time.monotonic()
+            m = bench.cycle(command)
+            if m.faults:
+                raise JogError("; ".join(m.faults))
+            times.append(m.t_s)
+            rates.append(float(np.mean(m.wheel_speed_rad_s[driven])) * radius)
+            time.sleep(max(0.0, bench.period_s - (time.monotonic() - start)))
+    return np.array(times), np.array(rates)
+
+
+def _operator_motion(windows: tuple[float, float, float], rate: float | None, prompt: bool, say: Say) -> None:
+    texts = ("keep the sensor still", "turn the sensor (or the crawler) the positive way"
+             + (f" at about {rate:g} rad/s" if rate is not None else ""), "keep it still again")
+    for seconds, text in zip(windows, texts, strict=True):
+        if prompt:
+            typer.prompt(f"{text} for {seconds:g} s: press Enter to start", default="", show_default=False)
+        say(f"{text} ({seconds:g} s)")
+        time.sleep(seconds)
+
+
+def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say) -> tuple[list, tuple, Callable | None]:
+    """Capture the schedule's frames; returns (frames, still window, reference or None)."""
+    windows = (opts["still_s"], opts["motion_s"], opts["still_s"] / 2)
+    network = connect_network(settings)  # type: ignore[arg-type]
+    collector = _Collector()
+    network.notifier.add_listener(collector)
+    try:
+        network.send_message(cobid.COB_NMT, bytes([NMT_START, prof.can.imu_node_id.value]))
+        t0 = time.monotonic()
+        if not opts["jog"]:
+            _operator_motion(windows, opts["rate"], opts["prompt"], say)
+            motion = (t0 + windows[0], t0 + windows[0] + windows[1])
+            ref = step_reference(motion, opts["rate"]) if opts["rate"] is not None else None
+            return collector.frames, (t0, t0 + windows[0]), ref
+        bench = Bench(network, prof, setup, imu_required=False)
+        try:
+            missing = missing_drives(bench)
+            if missing:
+                raise UserError("; ".join(missing) + " (--jog needs every drive)", EXIT_BUS)
+            try:
+                times, rates = _jog_motion(bench, prof, setup, opts["fraction"], windows, say)
+            finally:
+                if bench.started:
+                    stop_bench(bench)
+        finally:
+            bench.close()
+        still_start = times[0] if len(times) else t0
+        return collector.frames, (still_start, still_start + windows[0]), sampled_reference(times, rates)
+    finally:
+        network.disconnect()
+
+
+def _proposal(best: Candidate, prof: Profile, how: str) -> dict:
+    kind = "canopen-tpdo" if best.can_id == cobid.COB_TPDO[0] + prof.can.imu_node_id.value else "raw"
+    source = (f"measured: crawlerbench imu-sniff on {dt.date.today().isoformat()} ({how}; correlation "
+              f"{best.correlation:+.3f}, noise {best.noise_rad_s:.2g} rad/s)")
+    return best.framing(kind, source).model_dump()
+
+
+def _report(ids: list, ranked: list[Candidate], say: Say) -> None:
+    say("periodic frames:")
+    for p in ids:
+        say(f"  0x{p.can_id:03X}  {p.rate_hz:7.2f} Hz  DLC {','.join(map(str, p.dlcs))}  changing bytes "
+            f"{list(p.changing) or '-'}{'  (EasyProfile stream)' if p.easyprofile else ''}")
+    say("best candidates (correlation with the motion, stationary noise):")
+    for c in ranked[:5]:
+        say(f"  {c.describe():40s} r={c.correlation:+.3f}  noise={c.noise_rad_s:.3g} rad/s  "
+            f"({c.samples} samples)")
+
+
+def _check(still_s: float, motion_s: float, fraction: float, jog: bool, rate: float | None, yes: bool,
+           no_input: bool) -> None:
+    if not (0.5 <= still_s <= 60 and 0.5 <= motion_s <= 60):
+        raise UserError(f"--still-s / --motion-s: expected seconds in 0.5..60, found {still_s:g} / {motion_s:g}")
+    if not 0 < fraction <= 1:
+        raise UserError(f"--fraction: expected a share of the setup's torque limit in (0, 1], found {fraction:g}")
+    if jog and rate is not None:
+        raise UserError("--jog and --rate: expected one reference for the motion, found both")
+    if rate is not None and not (np.isfinite(rate) and rate != 0):
+        raise UserError(f"--rate: expected a non-zero rate in rad/s, found {rate:g}")
+    if jog and no_input and not yes:
+        raise UserError("--jog moves the crawler only after confirmation: pass --yes to confirm non-interactively")
+
+
+@guarded
+def imu_sniff_command(
+    interface: str | None = INTERFACE_OPTION,
+    channel: str | None = CHANNEL_OPTION,
+    bitrate: int | None = BITRATE_OPTION,
+    profile: str | None = typer.Option(None, "--profile", help="Profile name or path (default lab-crawler)."),
+    setup: str = typer.Option("3wd", "--setup", help="With --jog: which wheels push, and whose torque limit."),
+    still_s: float = typer.Option(3.0, "--still-s", help="Seconds still before the motion (and half after it)."),
+    motion_s: float = typer.Option(4.0, "--motion-s", help="Seconds of motion."),
+    jog: bool = typer.Option(False, "--jog", help="Move the crawler with its drives; the wheels give the reference."),
+    fraction: float = typer.Option(0.5, "--fraction", help="With --jog: share of the setup's torque limit."),
+    rate: float | None = typer.Option(None, "--rate", help="The rate (rad/s) you turn the sensor at, sign = positive."),
+    yes: bool = typer.Option(False, "--yes", help="With --jog: move without asking."),
+    no_input: bool = typer.Option(False, "--no-input", help="Never prompt: follow the listening schedule."),
+    out: Path | None = typer.Option(None, "--out", help="Write the profile with the proposed can.imu here."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --out file."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Find the IMU's rate field on the bus and propose the profile's can.imu section."""
+    check_setup(setup)
+    _check(still_s, motion_s, fraction, jog, rate, yes, no_input)
+    if out is not None and out.exists() and not force:
+        raise UserError(f"--out {out}: file exists; choose another name or pass --force to replace it")
+    prof = load_profile(profile).doc
+    settings = bus_settings(interface, channel, bitrate, prof)
+    target = err_console if as_json else console
+
+    def say(line: str) -> None:
+        target.print(line, markup=False, soft_wrap=True)
+
+    if jog and not yes and not typer.confirm(f"Move the crawler: drivetrains {prof.setup(setup).driven} at "
+                                             f"{fraction:g} of the {setup} limit for {motion_s:g} s?", default=False):
+        raise UserError("not confirmed by the operator; nothing was enabled", EXIT_FAIL)
+    opts = {"still_s": still_s, "motion_s": motion_s, "jog": jog, "rate": rate, "fraction": fraction,
+            "prompt": not no_input}
+    try:
+        frames, still, ref = _listen(settings, prof, setup, opts, say)
+    except (DriveError, JogError) as exc:  # after the safe stop: the drives are off
+        raise UserError(f"--jog stopped: {exc}", EXIT_FAIL) from None
+    ids = periodic_ids(frames, exclude=_own_ids(prof))
+    ranked = candidates(frames, ids, still, ref)
+    _report(ids, ranked, say)
+    found = bool(ranked) and ref is not None and tracks(ranked[0])
+    section = _proposal(ranked[0], prof, "jog" if jog else f"turned at {rate:g} rad/s") if found else None
+    if section is not None:
+        say("proposed can.imu: " + json.dumps(section))
+        if out is not None:
+            write_profile(profile, out, lambda doc: doc["can"].__setitem__("imu", section), "imu-sniff", force)
+            say(f"wrote {out}")
+    else:
+        say("no field tracks the motion" if ref is not None else
+            "no reference for the motion (--jog or --rate): the fields are ranked, the scale is unknown")
+    if as_json:
+        typer.echo(json.dumps({"periodic": [p.__dict__ for p in ids], "candidates": [c.__dict__ for c in ranked[:10]],
+                               "proposed": section}, indent=2, default=str))
+    raise typer.Exit(EXIT_OK if section is not None else EXIT_FAIL)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("imu-sniff")(imu_sniff_command)
