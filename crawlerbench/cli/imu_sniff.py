@@ -16,6 +16,7 @@ import json
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import can
 import numpy as np
@@ -131,6 +132,13 @@ def _proposal(best: Candidate, prof: Profile, how: str) -> dict:
     return best.framing(kind, source).model_dump()
 
 
+def _set_imu(doc: Any, section: dict) -> None:
+    """``can.imu`` = the proposal, its COB-ID written in hex as users write it."""
+    from ..config.edit import hex_int
+
+    doc["can"]["imu"] = {**section, "can_id": hex_int(section["can_id"], 3)}
+
+
 def _report(ids: list, ranked: list[Candidate], say: Say) -> None:
     say("periodic frames:")
     for p in ids:
@@ -203,7 +211,7 @@ def imu_sniff_command(
     if section is not None:
         say("proposed can.imu: " + json.dumps(section))
         if out is not None:
-            write_profile(profile, out, lambda doc: doc["can"].__setitem__("imu", section), "imu-sniff", force)
+            write_profile(profile, out, lambda doc: _set_imu(doc, section), force)
             say(f"wrote {out}")
     else:
         say("no field tracks the motion" if ref is not None else

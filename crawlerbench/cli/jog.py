@@ -53,7 +53,7 @@ def _write(profile: str | None, out: Path, results: list[JogResult], force: bool
                 set_drivetrain(doc, r.drivetrain, "polarity", r.polarity,
                                f"measured: 0x3000:04 bit 0 read from node {r.node_id} on {day} (crawlerbench jog)")
 
-    return write_profile(profile, out, edit, "jog", force)
+    return write_profile(profile, out, edit, force)
 
 
 def _jog_all(bench_for: object, prof: Profile, trains: list[int], torque_nm: float, pulse_s: float,

@@ -137,6 +137,7 @@ def test_imu_sniff_jogs_the_simulated_crawler_and_writes_a_profile_that_reads_th
         assert {k: imu[k] for k in ("kind", "can_id", "byte_offset", "dtype", "byte_order", "sign")} == {
             "kind": "raw", "can_id": 0x2A1, "byte_offset": 4, "dtype": "int32", "byte_order": "big", "sign": -1}
         assert imu["scale"] == pytest.approx(2e-6, rel=0.1) and imu["source"].startswith("measured:")
+        assert "can_id: 0x2A1" in out.read_text()  # written in hex, as users write COB-IDs
         assert all(d.status().state.name == "SWITCH_ON_DISABLED" for d in plant.drives.values())  # stopped
         # the written profile reads the IMU: the bench's bring-up waits for samples in that framing
         with Bench.open(BusSettings("virtual", channel, None), load_profile(out).doc, "3wd") as bench:

@@ -17,6 +17,7 @@ import yaml
 
 from crawlerbench.bus import BusSettings
 from crawlerbench.config import load_profile, load_scenario
+from crawlerbench.config.loader import builtin_dir
 from crawlerbench.config.profile import Profile
 from crawlerbench.devices.bench import Bench
 from crawlerbench.devices.epos4 import DriveMismatchError
@@ -123,6 +124,11 @@ def test_jog_finds_the_mirrored_drivetrain_and_writes_a_profile_that_agrees(prof
         trains = {t["drivetrain"]: t for t in written["drivetrains"]}
         assert trains[2]["direction"]["value"] == -1 and trains[2]["direction"]["source"].startswith("measured:")
         assert trains[3]["polarity"]["value"] == 1
+        # the round trip keeps what the user wrote: the built-in profile's comments and hex literals
+        text, origin = out.read_text(), (builtin_dir("profiles") / "lab-crawler.yaml").read_text()
+        assert "device_type: {value: 0x00020192" in text
+        comments = [[x for x in t.splitlines() if x.startswith("#")] for t in (origin, text)]
+        assert comments[0] and comments[0] == comments[1]
         code, _, stderr = cli("jog", *bus, "--yes", "--out", str(out))
         assert code == 2 and "file exists" in stderr  # never silently replaced
         code, stdout, stderr = cli("jog", *bus, "--yes", "--profile", str(out))
