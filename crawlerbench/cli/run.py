@@ -53,6 +53,8 @@ def run(
     out: Path | None = OUT_OPTION,
     out_new: bool = OUT_NEW_OPTION,
     torque_nm: float | None = typer.Option(None, "--torque-nm", help="Open-loop torque per driven wheel [Nm]."),
+    torque_limit_nm: float | None = typer.Option(
+        None, "--torque-limit-nm", help="Lower the setup's wheel torque limit for this run [Nm] (first trials)."),
     json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt (CI); hardware then needs --yes."),
     yes: bool = YES_OPTION,
@@ -82,7 +84,8 @@ def run(
             od_file=od,
             setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
             rate_hz=rate, duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input,
-            yes=yes, torque_nm=torque_nm, operator=operator, station=station, realtime=realtime,
+            yes=yes, torque_nm=torque_nm, torque_limit_nm=torque_limit_nm, operator=operator, station=station,
+            realtime=realtime,
             trace_suffix=f".{trace_format}", live=sys.stdout.isatty() and not json_out,
             confirm=confirm if interactive else None,
             say=lambda text: say_console.print(text, markup=False, highlight=False),

@@ -14,7 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
-from .common import Shown
+from .common import Shown, Sourced
 from .errors import ConfigError
 from .loader import Loaded
 from .messages import describe, format_validation_error
@@ -96,3 +96,28 @@ def check_run(prof: Loaded[Profile], scen: Loaded[Scenario], setup: str, *, rate
     problems += pair_problems(profile, scenario, scen.path, setup_or_none)
     if problems:
         raise ConfigError(problems)
+
+
+def with_torque_limit(prof: Loaded[Profile], setup: str, limit_nm: float | None) -> Loaded[Profile]:
+    """The profile with the setup's wheel torque limit *lowered* to ``--torque-limit-nm`` (a first trial
+    on a new robot, a cautious test); the open-loop torque is clamped to it. Raising the limit is refused:
+    only the profile, with its source, may say what the drivetrain takes."""
+    if limit_nm is None or setup not in prof.doc.setups:
+        return prof
+    current = prof.doc.setup(setup)
+    old = current.torque_limit_nm.value
+    if not (type(limit_nm) in (int, float) and math.isfinite(limit_nm) and 0 < limit_nm <= old):
+        shown = describe(Shown(f"{limit_nm:g}") if isinstance(limit_nm, float) else limit_nm)
+        raise ConfigError([f"--torque-limit-nm: expected a wheel torque in (0, {old:g}] Nm (it can only lower the "
+                           f"{setup} limit of {prof.path}), found {shown}"])
+    open_loop = current.open_loop_torque_nm.value
+    clamped = math.copysign(min(abs(open_loop), limit_nm), open_loop)
+    reduced = current.model_copy(update={
+        "torque_limit_nm": Sourced[float](value=float(limit_nm), source=(
+            f"convention: --torque-limit-nm {limit_nm:g} on the command line, below the profile's {old:g} Nm "
+            f"({current.torque_limit_nm.source})")),
+        "open_loop_torque_nm": current.open_loop_torque_nm if clamped == open_loop else Sourced[float](
+            value=clamped, source=f"convention: clamped to --torque-limit-nm {limit_nm:g} (profile: {open_loop:g} Nm)"),
+    })
+    doc = prof.doc.model_copy(update={"setups": {**prof.doc.setups, setup: reduced}})
+    return Loaded(doc=doc, path=prof.path, sha256=prof.sha256)

@@ -17,7 +17,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import canopen
@@ -166,7 +166,13 @@ class Bench:
     @classmethod
     def open(cls, settings: BusSettings, profile: Profile, setup: str, *, trace_path: str | Path | None = None,
              **kwargs: object) -> Bench:
-        """Open the bus (BusOpenError), start the network with an optional trace, build the bench."""
+        """Open the bus (BusOpenError), start the network with an optional trace, build the bench.
+
+        On SocketCAN the kernel echoes the bench's own frames once they are on the wire (unless the
+        user's bus config says ``receive_own_messages: false``): the RPDO-before-SYNC order is then
+        confirmed every cycle. The trace ignores the echoes (it records what the master sends)."""
+        if settings.interface == "socketcan" and "receive_own_messages" not in settings.extra:
+            settings = replace(settings, extra={**settings.extra, "receive_own_messages": True})
         network = connect_network(settings, trace_path)
         try:
             bench = cls(network, profile, setup, owns_network=True, **kwargs)  # type: ignore[arg-type]

@@ -26,6 +26,7 @@ from ..bus.inprocess import INTERFACE as INPROCESS
 from ..bus.open import BusOpenError, open_bus
 from ..config import check_run, load_profile, load_scenario
 from ..config.profile import Profile
+from ..config.run_options import with_torque_limit
 from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
 from ..devices.bench import Bench, BringUpError, StopReport, cycle_ms_for
@@ -89,6 +90,7 @@ class RunOptions:
     no_input: bool = False
     yes: bool = False
     torque_nm: float | None = None
+    torque_limit_nm: float | None = None  # --torque-limit-nm: lowers the setup's limit for this run only
     operator: str | None = None
     station: str | None = None
     realtime: bool = True
@@ -236,7 +238,7 @@ def run_trial(opts: RunOptions) -> TrialResult:
 
 def validate(opts: RunOptions) -> TrialPlan:
     """Every input checked before the bus is touched (TrialError / ConfigError, exit 2)."""
-    prof_l = load_profile(opts.profile)
+    prof_l = with_torque_limit(load_profile(opts.profile), opts.setup, opts.torque_limit_nm)
     scen_l = load_scenario(opts.scenario)
     profile: Profile = prof_l.doc
     scenario: Scenario = scen_l.doc
@@ -302,6 +304,7 @@ def _claim_run(opts: RunOptions, plan: TrialPlan) -> TrialRun:
         "surface_case": scenario.surface_case, "plant": "not chosen", "bus": None,
         "rate_hz": plan.rate_hz, "bus_load_worst": round(plan.bus_load, 3), "duration_s": plan.duration_s,
         "fast": opts.fast, "seed": opts.seed,
+        "torque_limit_nm": plan.profile.setup(opts.setup).torque_limit_nm.model_dump(exclude_none=True),
         "started_at": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "operator": opts.operator, "station": opts.station, "software": software_info(),
         "profile": {"name": plan.profile.name, "path": prof_l.path, "sha256": prof_l.sha256},  # type: ignore[attr-defined]

@@ -37,8 +37,10 @@ def _netns_unusable() -> str | None:
     return None
 
 
-def check_flow(result: dict, work: Path) -> None:
-    """What a user relies on after the first day: each tool found what differs, the trial passed."""
+def check_flow(result: dict, work: Path, echoes_own_frames: bool = False) -> None:
+    """What a user relies on after the first day: each tool found what differs, the trial passed.
+    On SocketCAN (``echoes_own_frames``) the record confirms each cycle's RPDOs were on the wire before
+    its SYNC; on udp_multicast it says that order was not checked."""
     assert result["commission"]["rc"] == 0, result["commission"]
     drive = yaml.safe_load((work / "p1.yaml").read_text())["can"]["drive"]
     assert drive["nominal_current_ma"]["value"] == 3000 and drive["motor_rated_torque_unm"]["value"] == 90000
@@ -59,6 +61,11 @@ def check_flow(result: dict, work: Path) -> None:
     assert all(record["safe_stop"]["confirmed"].values()), record["safe_stop"]
     ramps = record["safe_stop"]["ramp_s"]  # JSON keys: the node IDs as text
     assert set(ramps) == {"5", "6", "7"} and all(v is not None for v in ramps.values()), ramps
+    order = record["bench"]["rpdo_order"]
+    if echoes_own_frames:
+        assert order["checked"] is True and order["cycles"] >= 100, order
+    else:
+        assert order["checked"] is False and "not confirmed" in order["why"], order
 
 
 @pytest.mark.timeout(900)

@@ -73,6 +73,27 @@ def test_torque_limit_holds_on_the_wire(tmp_path):
     assert np.all(sig["wheel1_torque_cmd_nm"] <= 54.0)
 
 
+def test_a_reduced_torque_limit_holds_on_the_wire_and_is_recorded(tmp_path):
+    """--torque-limit-nm 20 (a first trial on a new robot): the open-loop 54 Nm is held at 20 Nm by what
+    the simulated drives applied, and the record says which limit the run had and why."""
+    result, plant = run_sim(tmp_path, setup="3wd", ctrl="open-loop", duration_s=1.0, torque_limit_nm=20.0)
+    applied = [abs(t) for r in plant.sync_log for t in r.torque_nm.values()]
+    assert 19.9 < max(applied) <= 20.0 + 1e-9
+    limit = result.record["torque_limit_nm"]
+    assert limit["value"] == 20.0 and "--torque-limit-nm 20" in limit["source"] and "54 Nm" in limit["source"]
+    assert_stopped_safely(result, plant)
+
+
+@pytest.mark.parametrize("value", [60.0, 0.0, -5.0, float("nan"), float("inf")])
+def test_the_torque_limit_option_only_ever_lowers_the_profiles(tmp_path, value):
+    from crawlerbench.config import ConfigError
+
+    with pytest.raises(ConfigError) as exc:
+        run_sim(tmp_path, setup="3wd", ctrl="open-loop", duration_s=1.0, torque_limit_nm=value)
+    assert exc.value.problems[0].startswith("--torque-limit-nm: expected a wheel torque in (0, 54] Nm")
+    assert not (tmp_path / "run").exists()  # refused before anything was opened or written
+
+
 def test_short_real_time_run_and_its_timing(tmp_path):
     result, plant = run_sim(tmp_path, setup="3wd", ctrl="pid", duration_s=2.0, fast=False)
     rec = result.record

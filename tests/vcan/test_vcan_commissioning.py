@@ -24,4 +24,4 @@ def test_first_day_on_a_different_robot_over_vcan(vcan_channel: str, tmp_path: P
     proc = subprocess.run([sys.executable, str(FLOW), str(tmp_path), "socketcan", vcan_channel],
                           capture_output=True, text=True, timeout=850)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    check_flow(json.loads((tmp_path / "result.json").read_text()), tmp_path)
+    check_flow(json.loads((tmp_path / "result.json").read_text()), tmp_path, echoes_own_frames=True)
