@@ -28,9 +28,11 @@ from ..config.profile import Profile
 from ..devices.bench import Bench
 from ..devices.epos4 import DriveError
 from ..devices.imu_sniff import Candidate, candidates, periodic_ids, sampled_reference, step_reference, tracks
-from ..devices.jog import JogError, missing_drives, stop_bench
+from ..devices.jog import JogError, missing_drives
 from ..protocol import cobid
 from ..protocol.nmt import NMT_START
+from ..runtime.interrupts import InterruptGuard, interrupt_guard
+from ..runtime.loop import stop_drives
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, console, err_console, guarded
 from .profile_out import write_profile
@@ -93,8 +95,10 @@ def _operator_motion(windows: tuple[float, float, float], rate: float | None, pr
         time.sleep(seconds)
 
 
-def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say) -> tuple[list, tuple, Callable | None]:
-    """Capture the schedule's frames; returns (frames, still window, reference or None)."""
+def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say,
+            guard: InterruptGuard) -> tuple[list, tuple, Callable | None]:
+    """Capture the schedule's frames; returns (frames, still window, reference or None). A signal during
+    the jog ends it in the safe stop (a second one: disable at once), as in ``run``."""
     windows = (opts["still_s"], opts["motion_s"], opts["still_s"] / 2)
     network = connect_network(settings)  # type: ignore[arg-type]
     collector = _Collector()
@@ -112,11 +116,14 @@ def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say) -
             missing = missing_drives(bench)
             if missing:
                 raise UserError("; ".join(missing) + " (--jog needs every drive)", EXIT_BUS)
+            guard.enter("bring-up")
+            guard.drives_live = True
             try:
                 times, rates = _jog_motion(bench, prof, setup, opts["fraction"], windows, say)
             finally:
                 if bench.started:
-                    stop_bench(bench)
+                    stop_drives(bench, guard)
+                guard.drives_live = False
         finally:
             bench.close()
         still_start = times[0] if len(times) else t0
@@ -200,7 +207,8 @@ def imu_sniff_command(
     opts = {"still_s": still_s, "motion_s": motion_s, "jog": jog, "rate": rate, "fraction": fraction,
             "prompt": not no_input}
     try:
-        frames, still, ref = _listen(settings, prof, setup, opts, say)
+        with interrupt_guard() as guard:
+            frames, still, ref = _listen(settings, prof, setup, opts, say, guard)
     except (DriveError, JogError) as exc:  # after the safe stop: the drives are off
         raise UserError(f"--jog stopped: {exc}", EXIT_FAIL) from None
     ids = periodic_ids(frames, exclude=_own_ids(prof))

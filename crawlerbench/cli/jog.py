@@ -18,6 +18,8 @@ from ..config.profile import Profile
 from ..devices.bench import Bench
 from ..devices.epos4 import DriveError
 from ..devices.jog import JogError, JogResult, adopt_drive_polarity, jog_one, missing_drives, resolve_directions
+from ..runtime.interrupts import InterruptGuard, interrupt_guard
+from ..runtime.loop import stop_drives
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, console, err_console, guarded
 from .profile_out import set_drivetrain, write_profile
@@ -57,7 +59,9 @@ def _write(profile: str | None, out: Path, results: list[JogResult], force: bool
 
 
 def _jog_all(bench_for: object, prof: Profile, trains: list[int], torque_nm: float, pulse_s: float,
-             confirm: bool, say: Callable[[str], None]) -> list[JogResult]:
+             confirm: bool, say: Callable[[str], None], guard: InterruptGuard) -> list[JogResult]:
+    """Each drivetrain in turn. Any of INT, TERM, HUP, QUIT during a pulse ends it in the safe stop (a
+    second one during the stop: disable at once), as in ``run``, and no further drive is jogged."""
     results = []
     for k in trains:
         node = prof.node_id(k)
@@ -68,10 +72,15 @@ def _jog_all(bench_for: object, prof: Profile, trains: list[int], torque_nm: flo
         with bench_for() as bench:  # type: ignore[operator]
             bench.imu_required = False
             adopt_drive_polarity(bench, say)
+            guard.enter("bring-up")  # a signal already received: no further drive moves
+            guard.drives_live = True
             try:
-                result = jog_one(bench, k, torque_nm, pulse_s)
+                result = jog_one(bench, k, torque_nm, pulse_s, stop=lambda b: stop_drives(b, guard)[0])
             except (DriveError, JogError) as exc:
                 result = JogResult(k, node, torque_nm, pulse_s, problems=[str(exc)])
+            finally:
+                guard.drives_live = False
+        guard.enter("between")
         say(f"drivetrain {k} (node {node}): {torque_nm:+.3g} Nm for {pulse_s:g} s: own wheel "
             f"{result.angle_rad:+.4f} rad, peak {result.peak_speed_rad_s:+.3f} rad/s; other wheels "
             + ", ".join(f"{j}: {x:+.4f} rad" for j, x in result.others_rad.items()))
@@ -119,8 +128,9 @@ def jog_command(
         for line in missing:
             say(f"missing: {line}")
         raise typer.Exit(EXIT_BUS)
-    results = _jog_all(lambda: Bench.open(settings, prof, setup, imu_required=False), prof, trains,
-                       torque_nm, pulse_s, not yes, say)
+    with interrupt_guard() as guard:
+        results = _jog_all(lambda: Bench.open(settings, prof, setup, imu_required=False), prof, trains,
+                           torque_nm, pulse_s, not yes, say, guard)
     disagree = [r for r in results if not r.agrees]
     if out is not None and results:
         say(f"wrote {_write(profile, out, results, force)}")

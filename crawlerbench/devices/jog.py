@@ -104,11 +104,15 @@ def _paced(bench: Bench, torque: np.ndarray, cycles: int, result: JogResult, ind
             next_t = time.monotonic()
 
 
-def jog_one(bench: Bench, drivetrain: int, torque_nm: float, pulse_s: float, settle_s: float = 0.3) -> JogResult:
+Stopper = Callable[[Bench], "StopReport | None"]
+
+
+def jog_one(bench: Bench, drivetrain: int, torque_nm: float, pulse_s: float, settle_s: float = 0.3,
+            stop: Stopper = stop_bench) -> JogResult:
     """Bring the bench up with only ``drivetrain`` enabled, pulse it, stop safely; the bench is left stopped.
 
     Raises DriveError / BringUpError from the bring-up (nothing moved) and JogError for a fault during the
-    pulse (after the safe stop).
+    pulse (after the safe stop). ``stop`` is the way down (the CLI's: the signal guard's, as in ``run``).
     """
     index = drivetrain - 1
     drive = bench.drives[index]
@@ -132,7 +136,7 @@ def jog_one(bench: Bench, drivetrain: int, torque_nm: float, pulse_s: float, set
         result.others_rad = {k + 1: float(travel[k]) for k in range(3) if k != index}
     finally:
         if bench.started:
-            report = stop_bench(bench)
+            report = stop(bench)
             result.stop = stop_dict(report)
     return result
 

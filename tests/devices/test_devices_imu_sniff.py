@@ -156,3 +156,39 @@ def test_imu_sniff_refuses_bad_options(cli, tmp_path):
     existing.write_text("x")
     code, _, stderr = cli("imu-sniff", "--out", str(existing), "--no-input")
     assert code == 2 and "file exists" in stderr and existing.read_text() == "x"
+
+
+@pytest.mark.timeout(120)
+def test_a_signal_during_the_jog_of_imu_sniff_stops_the_drives_and_writes_nothing(profile, cli, tmp_path):
+    """As in run: SIGTERM while imu-sniff jogs the crawler ends the motion in the safe stop, exit 130, and
+    no profile is written from a capture that was cut short."""
+    import signal
+    import threading
+    import time
+    import uuid
+
+    import can
+    from plant_signals import signal_when
+
+    from crawlerbench.config import load_scenario
+    from crawlerbench.sim.plant import SimulatedPlant
+
+    channel = f"cb-sniffsig-{uuid.uuid4().hex[:8]}"
+    plant = SimulatedPlant(profile, "3wd", load_scenario("nom").doc, can.Bus(interface="virtual", channel=channel)
+                           ).start()
+    out = tmp_path / "sniffed.yaml"
+    seen: list[str] = []
+    sender = threading.Thread(target=signal_when, args=(plant, [(signal.SIGTERM, "torque")], seen), daemon=True)
+    try:
+        sender.start()
+        code, stdout, stderr = cli("imu-sniff", "-i", "virtual", "-c", channel, "--jog", "--yes", "--no-input",
+                                   "--still-s", "1", "--motion-s", "5", "--out", str(out))
+        sender.join(10)
+        assert seen == ["SIGTERM at torque"] and code == 130, stdout + stderr
+        time.sleep(0.2)
+        for node, d in plant.drives.items():
+            status = d.status()
+            assert status.state.name == "SWITCH_ON_DISABLED" and status.applied_torque_nm == 0.0, (node, status)
+        assert not out.exists()
+    finally:
+        plant.stop()

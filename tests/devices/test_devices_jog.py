@@ -7,6 +7,8 @@ The plant is built from a "robot" profile (drivetrain 2 mirrored, drive 7 with i
 from __future__ import annotations
 
 import json
+import signal
+import threading
 import time
 import uuid
 
@@ -14,6 +16,7 @@ import can
 import numpy as np
 import pytest
 import yaml
+from plant_signals import signal_when
 
 from crawlerbench.bus import BusSettings
 from crawlerbench.config import load_profile, load_scenario
@@ -39,8 +42,9 @@ def robot_profile(base: Profile, mirrored: int = 2, inverted: int = 3) -> Profil
     return base.model_copy(update={"drivetrains": trains})
 
 
-def _plant(robot: Profile, channel: str) -> SimulatedPlant:
-    plant = SimulatedPlant(robot, "3wd", load_scenario("nom").doc, can.Bus(interface="virtual", channel=channel))
+def _plant(robot: Profile, channel: str, record: bool = False) -> SimulatedPlant:
+    plant = SimulatedPlant(robot, "3wd", load_scenario("nom").doc, can.Bus(interface="virtual", channel=channel),
+                           record=record)
     plant.start()
     deadline = time.monotonic() + 10
     while plant.t_s == 0.0 and time.monotonic() < deadline:  # the physics is running
@@ -147,3 +151,33 @@ def test_jog_refuses_bad_options_and_a_silent_bus(cli) -> None:
     assert cli("jog", "--setup", "2wd", "--drivetrain", "2", "--yes")[0] == 2  # undriven in 2wd
     code, stdout, stderr = cli("jog", "-i", "virtual", "-c", f"nobody-{uuid.uuid4().hex[:8]}", "--yes")
     assert code == 3 and "missing: node 5" in stdout + stderr
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("signals", [
+    [(signal.SIGTERM, "torque")],
+    [(signal.SIGHUP, "torque")],
+    [(signal.SIGINT, "torque"), (signal.SIGINT, "stopping")],
+], ids=["TERM", "HUP", "INT-twice"])
+def test_asignal_when_a_pulse_stops_the_drive_and_no_other_drive_moves(profile, cli, signals) -> None:
+    """As in run: any of INT/TERM/HUP/QUIT during a pulse ends it in the safe stop (a second one during
+    the stop disables at once), the command exits 130, and the next drivetrains are never jogged."""
+    channel = f"cb-jogsig-{uuid.uuid4().hex[:8]}"
+    plant = _plant(robot_profile(profile), channel, record=True)
+    seen: list[str] = []
+    sender = threading.Thread(target=signal_when, args=(plant, signals, seen), daemon=True)
+    try:
+        sender.start()
+        code, stdout, stderr = cli("jog", "-i", "virtual", "-c", channel, "--yes", "--pulse-s", "3")
+        sender.join(10)
+        assert seen == [f"{s.name} at {w}" for s, w in signals], seen
+        assert code == 130, stdout + stderr
+        time.sleep(0.2)
+        for node, d in plant.drives.items():
+            status = d.status()
+            assert status.state.name == "SWITCH_ON_DISABLED" and status.applied_torque_nm == 0.0, (node, status)
+        assert any(r.torque_nm[5] for r in plant.sync_log)  # the log saw the pulse ...
+        never = [r for r in plant.sync_log if r.torque_nm[6] or r.torque_nm[7]]
+        assert not never, "a drivetrain after the interrupted one was jogged"  # ... and nothing after it
+    finally:
+        plant.stop()
