@@ -27,13 +27,24 @@ class BenchNetwork(canopen.Network):
         super().__init__(bus)
         self.settings = settings
         self.trace = trace
+        # the bus hands back the master's own frames once they are on the wire (SocketCAN's
+        # receive_own_messages): the bench uses them to confirm frame order; the trace must not hold them twice
+        self.echoes_own = bool(settings is not None and settings.extra.get("receive_own_messages"))
+        self.sent_ids: set[int] = set()  # every COB-ID this master has produced (CANopen: one producer per ID)
         if trace is not None:
+            trace.skip = self.is_own_echo
             self.listeners.append(trace)
+
+    def is_own_echo(self, msg: can.Message) -> bool:
+        """A received frame that is the bus's echo of one the master sent: its COB-ID is one the master
+        produces. python-can cannot tell the echo apart otherwise (on vcan0 every frame is "local")."""
+        return self.echoes_own and msg.arbitration_id in self.sent_ids
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         """Trace the frame, then send it: its answers may be traced before send() returns (always on the
         in-process bus, which runs the receivers inside send(); on a fast wire too), and a frame must stand
         before its answers. A send that raises leaves the attempt in the trace; the caller gets the error."""
+        self.sent_ids.add(can_id)
         if self.trace is not None:
             self.trace.record_tx(can_id, bytes(data), remote)
         super().send_message(can_id, data, remote)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -48,6 +49,7 @@ class TraceRecorder(can.Listener):
         self._drop_channel = self.path.suffix.lower() != ".log"
         self._lock = threading.Lock()
         self._closed = False
+        self.skip: Callable[[can.Message], bool] | None = None  # the network's own-echo test (bus/network.py)
         self.frames = 0
         self.error: str | None = None
 
@@ -56,7 +58,10 @@ class TraceRecorder(can.Listener):
 
         Marked received (``R``) whatever python-can says: its SocketCAN backend calls a frame from another
         socket on this host (every frame on vcan0, or a second process on can0) "sent", because the kernel
-        flags local origin; the master's own frames come through ``record_tx`` instead."""
+        flags local origin; the master's own frames come through ``record_tx`` instead (their echo, where
+        the bus gives one, is skipped)."""
+        if self.skip is not None and self.skip(msg):
+            return
         if not msg.is_rx or (self._drop_channel and msg.channel is not None):
             msg = copy.copy(msg)
             msg.is_rx = True

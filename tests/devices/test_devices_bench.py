@@ -6,6 +6,7 @@ import math
 import struct
 import time
 
+import can
 import pytest
 
 from crawlerbench.bus import BusSettings
@@ -299,16 +300,22 @@ def test_imu_watchdog_counts_cycles_so_a_late_master_does_not_blame_the_imu(make
                                                   f"IMU: no sample for {limit + 2} cycles")) for f in ms[-1].faults)
 
 
-def test_rpdo_order_is_confirmed_on_a_bus_that_echoes_own_frames(make_peers, channel, profile) -> None:
+def test_rpdo_order_is_confirmed_on_a_bus_that_echoes_own_frames(make_peers, channel, profile, tmp_path) -> None:
     """SocketCAN with receive_own_messages echoes each frame once sent (python-can's virtual bus does the
-    same): the SYNC waits for the RPDOs' echoes; without the echo the record says the order is unchecked."""
+    same): the SYNC waits for the RPDOs' echoes; without the echo the record says the order is unchecked.
+    The trace holds each frame the master sent once (T), never its echo as well."""
     make_peers()
     settings = BusSettings("virtual", channel, None, extra={"receive_own_messages": True})
-    with Bench.open(settings, profile, "3wd", rate_hz=100.0) as bench:
+    with Bench.open(settings, profile, "3wd", rate_hz=100.0, trace_path=tmp_path / "trace.log") as bench:
         bench.bring_up()
         _run(bench, [1.0] * 3, 10)
         order = bench.wire_report()["rpdo_order"]
         assert order["checked"] and order["cycles"] >= 10 and order["late"] <= order["cycles"] // 2
+    with can.LogReader(str(tmp_path / "trace.log")) as reader:
+        frames = list(reader)
+    own = [m for m in frames if m.arbitration_id == 0x080 or 0x205 <= m.arbitration_id <= 0x207]
+    assert own and all(not m.is_rx for m in own), "an echo of the master's own frame was traced as received"
+    assert any(m.is_rx for m in frames if m.arbitration_id == 0x185)  # the drives' TPDOs are there, as R
     with Bench.open(BusSettings("virtual", channel, None), profile, "3wd", rate_hz=100.0) as bench:
         assert bench.wire_report()["rpdo_order"] == {"checked": False, "why": bench.rpdo_order["why"]}
         assert "not confirmed" in bench.rpdo_order["why"]
