@@ -6,11 +6,14 @@ differs from the built-in profile in its drive data (commission must read them),
 mounted mirrored and drive 7's polarity is inverted (jog must find both), and its IMU sends another
 framing among decoy frames (imu-sniff must find it). Writes result.json into WORKDIR.
 
-usage: python flow.py WORKDIR INTERFACE CHANNEL
+usage: python flow.py WORKDIR INTERFACE CHANNEL [--rate-hz HZ] [--plant-arg ARG]... [--run-arg ARG]...
+                      [--step-timeout-s S]
+(the vcan tier's emulated VM runs the robot at 10 Hz against a lock-step plant, as its other trials)
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -34,8 +37,15 @@ def only_loopback() -> list[str]:
     return [line.split(":")[1].strip().split("@")[0] for line in out.splitlines() if line.strip()]
 
 
-def robot_profile(path: Path) -> None:
-    doc = yaml.safe_load((builtin_dir("profiles") / "lab-crawler.yaml").read_text())
+def with_rate(doc: dict, rate_hz: float | None) -> dict:
+    """The profile's loop rate for this run of the flow (the emulated VM's 10 Hz), else the built-in 50 Hz."""
+    if rate_hz is not None:
+        doc["controllers"]["rate_hz"] = {"value": rate_hz, "source": "convention: the test machine's loop rate"}
+    return doc
+
+
+def robot_profile(path: Path, rate_hz: float | None) -> None:
+    doc = with_rate(yaml.safe_load((builtin_dir("profiles") / "lab-crawler.yaml").read_text()), rate_hz)
     drive = doc["can"]["drive"]  # another motor: commission must read these from the drives
     drive["nominal_current_ma"] = {"value": 3000, "source": "guess: the simulated robot's motor"}
     drive["torque_constant_unm_per_a"] = {"value": 30000, "source": "guess: the simulated robot's motor"}
@@ -53,7 +63,7 @@ def robot_profile(path: Path) -> None:
 STARVED = ("no TPDO1 for", "heartbeat lost", "No SDO response")  # a loaded machine starved a process
 
 
-def step(name: str, args: list[str], work: Path, log: dict, timeout_s: float = 240) -> subprocess.CompletedProcess:
+def step(name: str, args: list[str], work: Path, log: dict, timeout_s: float) -> subprocess.CompletedProcess:
     """Run one command; once more (recorded in ``retried``) when it stopped safely because this shared
     machine starved a process (a watchdog fault), never for a verdict."""
     for attempt in range(2):
@@ -67,25 +77,27 @@ def step(name: str, args: list[str], work: Path, log: dict, timeout_s: float = 2
     return proc
 
 
-def run_flow(work: Path, bus: list[str], log: dict) -> None:
-    robot_profile(work / "robot.yaml")
+def run_flow(work: Path, bus: list[str], log: dict, opts: argparse.Namespace) -> None:
+    robot_profile(work / "robot.yaml", opts.rate_hz)
     plant = subprocess.Popen([*CB, "plant", *bus, "--profile", "robot.yaml", "--imu-decoys", "--status-file",
-                              "status.json"], cwd=work, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True)
+                              "status.json", *opts.plant_arg], cwd=work, stdin=subprocess.DEVNULL,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    t = opts.step_timeout_s
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + t
         while not (work / "status.json").exists() and time.monotonic() < deadline and plant.poll() is None:
             time.sleep(0.1)
-        start = "p0.yaml"
-        (work / start).write_text((builtin_dir("profiles") / "lab-crawler.yaml").read_text())
-        step("commission", ["commission", *bus, "--profile", start, "--out", "p1.yaml"], work, log)
-        step("jog", ["jog", *bus, "--profile", "p1.yaml", "--yes", "--json", "--out", "p2.yaml", "--force"], work, log)
+        base = yaml.safe_load((builtin_dir("profiles") / "lab-crawler.yaml").read_text())
+        (work / "p0.yaml").write_text(yaml.safe_dump(with_rate(base, opts.rate_hz), sort_keys=False))
+        step("commission", ["commission", *bus, "--profile", "p0.yaml", "--out", "p1.yaml"], work, log, t)
+        step("jog", ["jog", *bus, "--profile", "p1.yaml", "--yes", "--json", "--out", "p2.yaml", "--force"],
+             work, log, t)
         step("imu_sniff", ["imu-sniff", *bus, "--profile", "p2.yaml", "--jog", "--yes", "--no-input", "--json",
-                           "--still-s", "1.5", "--motion-s", "2.5", "--out", "p3.yaml", "--force"], work, log)
-        step("jog_again", ["jog", *bus, "--profile", "p3.yaml", "--yes", "--fraction", "0.1"], work, log)
+                           "--still-s", "1.5", "--motion-s", "2.5", "--out", "p3.yaml", "--force"], work, log, t)
+        step("jog_again", ["jog", *bus, "--profile", "p3.yaml", "--yes", "--fraction", "0.1"], work, log, t)
         step("run", ["run", "--plant", "hw", *bus, "--profile", "p3.yaml", "--yes", "--no-input", "--setup", "3wd",
                      "--ctrl", "pid", "--scenario", "nom", "--duration", "4", "--out", "runs/first-trial",
-                     "--json"], work, log)
+                     "--json", *opts.run_arg], work, log, t)
     finally:
         plant.send_signal(signal.SIGTERM)
         try:
@@ -97,7 +109,16 @@ def run_flow(work: Path, bus: list[str], log: dict) -> None:
 
 
 def main() -> int:
-    work, interface, channel = Path(sys.argv[1]), sys.argv[2], sys.argv[3]
+    parser = argparse.ArgumentParser()
+    parser.add_argument("work", type=Path)
+    parser.add_argument("interface")
+    parser.add_argument("channel")
+    parser.add_argument("--rate-hz", type=float, default=None)
+    parser.add_argument("--plant-arg", action="append", default=[])
+    parser.add_argument("--run-arg", action="append", default=[])
+    parser.add_argument("--step-timeout-s", type=float, default=240.0)
+    opts = parser.parse_args()
+    work, interface, channel = opts.work, opts.interface, opts.channel
     log: dict = {"pid": os.getpid()}
     if interface == "udp_multicast":
         log["interfaces"] = only_loopback()
@@ -105,7 +126,7 @@ def main() -> int:
             (work / "result.json").write_text(json.dumps(log))
             return 97
     try:
-        run_flow(work, ["-i", interface, "-c", channel], log)
+        run_flow(work, ["-i", interface, "-c", channel], log, opts)
     finally:
         (work / "result.json").write_text(json.dumps(log, indent=1))
     return 0

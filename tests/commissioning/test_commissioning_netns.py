@@ -63,7 +63,7 @@ def check_flow(result: dict, work: Path, echoes_own_frames: bool = False) -> Non
     assert set(ramps) == {"5", "6", "7"} and all(v is not None for v in ramps.values()), ramps
     order = record["bench"]["rpdo_order"]
     if echoes_own_frames:
-        assert order["checked"] is True and order["cycles"] >= 100, order
+        assert order["checked"] is True and order["cycles"] >= 0.9 * record["cycles"] > 0, (order, record["cycles"])
     else:
         assert order["checked"] is False and "not confirmed" in order["why"], order
 
