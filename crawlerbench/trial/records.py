@@ -81,6 +81,7 @@ class TrialRecord(_Open):
     duration_s: float | None = None
     fast: bool = False
     seed: int = 0
+    torque_limit_nm: dict[str, Any] | None = None  # {value, source}: the setup's limit this run had
     started_at: str | None = None
     finished_at: str | None = None
     operator: str | None = None
