@@ -38,6 +38,7 @@ from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, consol
 from .profile_out import write_profile
 
 Say = Callable[[str], None]
+SCALE_SPREAD_WARN = 0.03  # a scale known to worse than ±3 % (one standard error) is said so
 
 
 class _Collector(can.Listener):
@@ -61,43 +62,65 @@ def _own_ids(prof: Profile) -> set[int]:
     return ids
 
 
+def _least_slipping(wheel_speed_rad_s: np.ndarray) -> float:
+    """The crawler's rate as the wheels see it: a driven wheel slips forward (it turns faster than it
+    rolls), so the slowest wheel is the closest to rolling; the mean would carry every wheel's slip into
+    the fitted IMU scale (seen: 12 % with the mean, on the simulated crawler at half the 3wd limit)."""
+    return float(wheel_speed_rad_s[int(np.argmin(np.abs(wheel_speed_rad_s)))])
+
+
 def _jog_motion(bench: Bench, prof: Profile, setup: str, fraction: float, windows: tuple[float, float, float],
-                say: Say) -> tuple[np.ndarray, np.ndarray]:
-    """Still, every driven wheel at ``fraction`` of the limit, still: the crawler rate the wheels report."""
+                say: Say) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
+    """Still, every driven wheel at ``fraction`` of the limit, still: the crawler rate the wheels report,
+    and each phase's (start, end) in monotonic time."""
     driven = [k - 1 for k in prof.setup(setup).driven]
     torque = np.zeros(3)
     torque[driven] = fraction * prof.setup(setup).torque_limit_nm.value
     radius = prof.crawler.wheel_radius_m.value / (prof.crawler.member_diameter_m.value / 2)
-    times, rates = [], []
+    times, rates, phases = [], [], []
     bench.bring_up()
     for phase, (seconds, command) in enumerate(zip(windows, (np.zeros(3), torque, np.zeros(3)), strict=True)):
         say(["still", f"jog: {command[driven[0]]:.3g} Nm on drivetrains {prof.setup(setup).driven}", "still"][phase]
             + f" for {seconds:g} s")
-        end = time.monotonic() + seconds
+        begin = time.monotonic()
+        end = begin + seconds
+        phases.append((begin, end))
         while time.monotonic() < end:
             start = time.monotonic()
             m = bench.cycle(command)
             if m.faults:
                 raise JogError("; ".join(m.faults))
             times.append(m.t_s)
-            rates.append(float(np.mean(m.wheel_speed_rad_s[driven])) * radius)
+            rates.append(_least_slipping(m.wheel_speed_rad_s[driven]) * radius)
             time.sleep(max(0.0, bench.period_s - (time.monotonic() - start)))
-    return np.array(times), np.array(rates)
+    return np.array(times), np.array(rates), phases
 
 
-def _operator_motion(windows: tuple[float, float, float], rate: float | None, prompt: bool, say: Say) -> None:
+def _operator_motion(windows: tuple[float, float, float], rate: float | None, prompt: bool,
+                     say: Say) -> list[tuple[float, float]]:
+    """The operator's schedule; each phase's (start, end) in monotonic time (a prompt waits for Enter)."""
     texts = ("keep the sensor still", "turn the sensor (or the crawler) the positive way"
              + (f" at about {rate:g} rad/s" if rate is not None else ""), "keep it still again")
+    phases = []
     for seconds, text in zip(windows, texts, strict=True):
         if prompt:
             typer.prompt(f"{text} for {seconds:g} s: press Enter to start", default="", show_default=False)
         say(f"{text} ({seconds:g} s)")
+        begin = time.monotonic()
         time.sleep(seconds)
+        phases.append((begin, time.monotonic()))
+    return phases
+
+
+def _steady(motion: tuple[float, float]) -> tuple[float, float]:
+    """The motion window's second half: the crawler (or the hand) has reached its rate by then."""
+    return (motion[0] + 0.5 * (motion[1] - motion[0]), motion[1])
 
 
 def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say,
-            guard: InterruptGuard) -> tuple[list, tuple, Callable | None]:
-    """Capture the schedule's frames; returns (frames, still window, reference or None). A signal during
+            guard: InterruptGuard) -> tuple[list, tuple, Callable | None, tuple]:
+    """Capture the schedule's frames; returns (frames, still window, reference or None, steady motion
+    window). A signal during
     the jog ends it in the safe stop (a second one: disable at once), as in ``run``."""
     windows = (opts["still_s"], opts["motion_s"], opts["still_s"] / 2)
     network = connect_network(settings)  # type: ignore[arg-type]
@@ -105,12 +128,10 @@ def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say,
     network.notifier.add_listener(collector)
     try:
         network.send_message(cobid.COB_NMT, bytes([NMT_START, prof.can.imu_node_id.value]))
-        t0 = time.monotonic()
         if not opts["jog"]:
-            _operator_motion(windows, opts["rate"], opts["prompt"], say)
-            motion = (t0 + windows[0], t0 + windows[0] + windows[1])
-            ref = step_reference(motion, opts["rate"]) if opts["rate"] is not None else None
-            return collector.frames, (t0, t0 + windows[0]), ref
+            phases = _operator_motion(windows, opts["rate"], opts["prompt"], say)
+            ref = step_reference(phases[1], opts["rate"]) if opts["rate"] is not None else None
+            return collector.frames, phases[0], ref, _steady(phases[1])
         bench = Bench(network, prof, setup, imu_required=False)
         try:
             missing = missing_drives(bench)
@@ -119,23 +140,23 @@ def _listen(settings: object, prof: Profile, setup: str, opts: dict, say: Say,
             guard.enter("bring-up")
             guard.drives_live = True
             try:
-                times, rates = _jog_motion(bench, prof, setup, opts["fraction"], windows, say)
+                times, rates, phases = _jog_motion(bench, prof, setup, opts["fraction"], windows, say)
             finally:
                 if bench.started:
                     stop_drives(bench, guard)
                 guard.drives_live = False
         finally:
             bench.close()
-        still_start = times[0] if len(times) else t0
-        return collector.frames, (still_start, still_start + windows[0]), sampled_reference(times, rates)
+        return collector.frames, phases[0], sampled_reference(times, rates), _steady(phases[1])
     finally:
         network.disconnect()
 
 
 def _proposal(best: Candidate, prof: Profile, how: str) -> dict:
     kind = "canopen-tpdo" if best.can_id == cobid.COB_TPDO[0] + prof.can.imu_node_id.value else "raw"
+    spread = f", scale ±{100 * best.scale_rel_se:.1f} %" if np.isfinite(best.scale_rel_se) else ""
     source = (f"measured: crawlerbench imu-sniff on {dt.date.today().isoformat()} ({how}; correlation "
-              f"{best.correlation:+.3f}, noise {best.noise_rad_s:.2g} rad/s)")
+              f"{best.correlation:+.3f}, noise {best.noise_rad_s:.2g} rad/s{spread})")
     return best.framing(kind, source).model_dump()
 
 
@@ -181,7 +202,7 @@ def imu_sniff_command(
     still_s: float = typer.Option(3.0, "--still-s", help="Seconds still before the motion (and half after it)."),
     motion_s: float = typer.Option(4.0, "--motion-s", help="Seconds of motion."),
     jog: bool = typer.Option(False, "--jog", help="Move the crawler with its drives; the wheels give the reference."),
-    fraction: float = typer.Option(0.5, "--fraction", help="With --jog: share of the setup's torque limit."),
+    fraction: float = typer.Option(0.75, "--fraction", help="With --jog: share of the setup's torque limit."),
     rate: float | None = typer.Option(None, "--rate", help="The rate (rad/s) you turn the sensor at, sign = positive."),
     yes: bool = typer.Option(False, "--yes", help="With --jog: move without asking."),
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt: follow the listening schedule."),
@@ -208,16 +229,19 @@ def imu_sniff_command(
             "prompt": not no_input}
     try:
         with interrupt_guard() as guard:
-            frames, still, ref = _listen(settings, prof, setup, opts, say, guard)
+            frames, still, ref, steady = _listen(settings, prof, setup, opts, say, guard)
     except (DriveError, JogError) as exc:  # after the safe stop: the drives are off
         raise UserError(f"--jog stopped: {exc}", EXIT_FAIL) from None
     ids = periodic_ids(frames, exclude=_own_ids(prof))
-    ranked = candidates(frames, ids, still, ref)
+    ranked = candidates(frames, ids, still, ref, steady)
     _report(ids, ranked, say)
     found = bool(ranked) and ref is not None and tracks(ranked[0])
     section = _proposal(ranked[0], prof, "jog" if jog else f"turned at {rate:g} rad/s") if found else None
     if section is not None:
         say("proposed can.imu: " + json.dumps(section))
+        if not ranked[0].scale_rel_se <= SCALE_SPREAD_WARN:
+            say(f"note: the scale is known only to ±{100 * ranked[0].scale_rel_se:.1f} % (one standard error): the "
+                "motion was small against the sensor's noise; a longer --motion-s or a higher --fraction narrows it")
         if out is not None:
             write_profile(profile, out, lambda doc: _set_imu(doc, section), force)
             say(f"wrote {out}")

@@ -54,6 +54,7 @@ class Candidate:
     gain: float  # raw units per rad/s of the reference (nan without one)
     offset: float  # raw units at zero rate
     samples: int
+    scale_rel_se: float = math.nan  # the scale's relative standard error, from the levels' noise (nan: unknown)
 
     @property
     def noise_rad_s(self) -> float:
@@ -118,22 +119,46 @@ def _easyprofile_values(fs: list[Frame], can_id: int, axis: int) -> tuple[np.nda
     return np.array([r[0] for r in rows]), np.array([r[1] for r in rows], dtype=float)
 
 
+def _level_gain(t: np.ndarray, v: np.ndarray, ref: np.ndarray, quiet: np.ndarray,
+                steady: tuple[float, float] | None) -> tuple[float, float]:
+    """Raw units per rad/s from the levels: (mean raw while steady − while still) / (the same of the
+    reference), and its relative standard error from the sensor's scatter in both windows. Unlike a
+    least-squares slope it is not pulled towards zero when the reference and the sensor's frames are
+    misaligned in time (a loaded machine delays one or the other) or the crawler's start-up transient
+    differs from the wheels'. (nan, nan) where a window has too few samples."""
+    moving = (t >= steady[0]) & (t <= steady[1]) if steady is not None else np.zeros(len(t), dtype=bool)
+    n_m, n_q = np.count_nonzero(moving), np.count_nonzero(quiet)
+    if n_m < 3 or n_q < 3:
+        return math.nan, math.nan
+    d_ref = float(np.mean(ref[moving]) - np.mean(ref[quiet]))
+    d_v = float(np.mean(v[moving]) - np.mean(v[quiet]))
+    if d_ref == 0 or d_v == 0:
+        return math.nan, math.nan
+    se = math.sqrt(float(np.var(v[moving], ddof=1)) / n_m + float(np.var(v[quiet], ddof=1)) / n_q)
+    return d_v / d_ref, se / abs(d_v)
+
+
 def _score(can_id: int, kind: str, dtype: str, offset: int, order: str, axis: int, t: np.ndarray, v: np.ndarray,
-           still: tuple[float, float], reference: Callable[[np.ndarray], np.ndarray] | None) -> Candidate:
+           still: tuple[float, float], reference: Callable[[np.ndarray], np.ndarray] | None,
+           steady: tuple[float, float] | None = None) -> Candidate:
     quiet = (t >= still[0]) & (t <= still[1])
     still_std = float(np.std(v[quiet])) if np.count_nonzero(quiet) >= 2 else math.nan
-    corr = gain = math.nan
+    corr = gain = rel_se = math.nan
     offset_raw = float(np.mean(v[quiet])) if np.any(quiet) else math.nan
     if reference is not None:
         ref = reference(t)
         if np.std(ref) > 0 and np.std(v) > 0:
             corr = float(np.corrcoef(ref, v)[0, 1])
             gain, offset_raw = (float(x) for x in np.polyfit(ref, v, 1))
-    return Candidate(can_id, kind, dtype, offset, order, axis, corr, still_std, gain, offset_raw, len(v))
+            level, rel_se = _level_gain(t, v, ref, quiet, steady)
+            if math.isfinite(level):  # the levels' gain, and the still level as the zero
+                gain, offset_raw = level, float(np.mean(v[quiet])) - level * float(np.mean(ref[quiet]))
+    return Candidate(can_id, kind, dtype, offset, order, axis, corr, still_std, gain, offset_raw, len(v), rel_se)
 
 
 def candidates(frames: list[Frame], ids: list[PeriodicId], still: tuple[float, float],
-               reference: Callable[[np.ndarray], np.ndarray] | None) -> list[Candidate]:
+               reference: Callable[[np.ndarray], np.ndarray] | None,
+               steady: tuple[float, float] | None = None) -> list[Candidate]:
     """Every candidate field of every periodic ID, best first: |correlation| with the reference; among
     those within ``TIE`` of the best, an aligned field first (a value at a multiple of its size: the
     middle bytes of a wider value track the motion just as well), then the finest resolution (the upper
@@ -146,14 +171,16 @@ def candidates(frames: list[Frame], ids: list[PeriodicId], still: tuple[float, f
             for axis in range(3):
                 got = _easyprofile_values(fs, pid.can_id, axis)
                 if got is not None:
-                    out.append(_score(pid.can_id, "easyprofile", "float32", 0, "little", axis, *got, still, reference))
+                    out.append(_score(pid.can_id, "easyprofile", "float32", 0, "little", axis, *got, still, reference,
+                                      steady))
             continue
         for dtype in DTYPE_ORDER:
             for offset in range(0, max(pid.dlcs) - DTYPE_SIZE[dtype] + 1):
                 for order in ("little", "big"):
                     got = _field_values(fs, dtype, offset, order)
                     if got is not None and np.std(got[1]) > 0:
-                        out.append(_score(pid.can_id, "raw", dtype, offset, order, 2, *got, still, reference))
+                        out.append(_score(pid.can_id, "raw", dtype, offset, order, 2, *got, still, reference,
+                                          steady))
     if reference is None:
         return sorted(out, key=lambda c: (c.byte_offset % DTYPE_SIZE[c.dtype] != 0, DTYPE_ORDER.index(c.dtype),
                                           c.still_std))

@@ -93,7 +93,7 @@ def run_flow(work: Path, bus: list[str], log: dict, opts: argparse.Namespace) ->
         step("jog", ["jog", *bus, "--profile", "p1.yaml", "--yes", "--json", "--out", "p2.yaml", "--force"],
              work, log, t)
         step("imu_sniff", ["imu-sniff", *bus, "--profile", "p2.yaml", "--jog", "--yes", "--no-input", "--json",
-                           "--still-s", "1.5", "--motion-s", "2.5", "--out", "p3.yaml", "--force"], work, log, t)
+                           "--still-s", "2", "--motion-s", "4", "--out", "p3.yaml", "--force"], work, log, t)
         step("jog_again", ["jog", *bus, "--profile", "p3.yaml", "--yes", "--fraction", "0.1"], work, log, t)
         step("run", ["run", "--plant", "hw", *bus, "--profile", "p3.yaml", "--yes", "--no-input", "--setup", "3wd",
                      "--ctrl", "pid", "--scenario", "nom", "--duration", "4", "--out", "runs/first-trial",

@@ -53,7 +53,7 @@ def check_flow(result: dict, work: Path, echoes_own_frames: bool = False) -> Non
     imu = yaml.safe_load((work / "p3.yaml").read_text())["can"]["imu"]
     assert (imu["can_id"], imu["dtype"], imu["byte_order"], imu["byte_offset"], imu["sign"]) == (
         0x2A1, "int32", "big", 4, -1)
-    assert imu["scale"] == pytest.approx(2e-6, rel=0.1)
+    assert imu["scale"] == pytest.approx(2e-6, rel=0.03)  # from a 4 s jog at 0.75 of the limit: ±1 % seen
     assert result["jog_again"]["rc"] == 0, result["jog_again"]  # the written profile agrees with the robot
     assert result["run"]["rc"] == 0, result["run"]
     record = json.loads((work / "runs/first-trial/record.json").read_text())

@@ -69,6 +69,30 @@ FRAMINGS = [
 ]
 
 
+def test_the_scale_comes_from_the_levels_and_survives_a_late_reference() -> None:
+    """A sensor with gain -5000 counts per rad/s, its frames 0.3 s behind the wheels' reference (a loaded
+    machine): the least-squares slope is pulled towards zero, the levels' gain is not; its standard
+    error is the hand computation sqrt(var_moving / n + var_still / n) / |level difference|."""
+    from crawlerbench.devices.imu_sniff import _score
+
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 8.0, 0.02)
+    true_rate = np.where((t >= 2.0) & (t < 6.0), 0.02, 0.0)
+    v = -5000.0 * true_rate + 40.0 + rng.normal(0.0, 5.0, len(t))
+    late = sampled_reference(t + 0.3, true_rate)  # the reference leads the sensor by 0.3 s
+    still, steady = (0.0, 1.9), (4.0, 6.0)
+    level = _score(0x2A1, "raw", "int16", 0, "little", 2, t, v, still, late, steady)
+    slope = _score(0x2A1, "raw", "int16", 0, "little", 2, t, v, still, late, None)
+    assert level.gain == pytest.approx(-5000.0, rel=0.02)
+    assert abs(slope.gain) < 0.95 * 5000.0  # what the old fit proposed: a scale 5 % too large or worse
+    moving, quiet = (t >= 4.0) & (t <= 6.0), (t >= 0.0) & (t <= 1.9)
+    d_v = np.mean(v[moving]) - np.mean(v[quiet])
+    hand = np.sqrt(np.var(v[moving], ddof=1) / moving.sum() + np.var(v[quiet], ddof=1) / quiet.sum()) / abs(d_v)
+    assert level.scale_rel_se == pytest.approx(hand, rel=1e-9)
+    proposed = level.framing("raw", "measured: test")
+    assert proposed.scale == pytest.approx(1 / 5000.0, rel=0.02) and proposed.sign == -1
+
+
 @pytest.mark.parametrize("framing", FRAMINGS, ids=lambda f: f"{f.kind}-{f.dtype}-{f.byte_order}-{f.byte_offset}")
 @pytest.mark.parametrize("reference", ["jog", "rate"])
 def test_the_best_candidate_is_the_simulated_framing(framing: ImuFraming, reference: str) -> None:
