@@ -30,6 +30,7 @@ from .trial_options import (
     SEED_OPTION,
     SETUP_OPTION,
     STATION_OPTION,
+    TORQUE_LIMIT_OPTION,
     YES_OPTION,
     print_results,
     start_trial,
@@ -53,8 +54,7 @@ def run(
     out: Path | None = OUT_OPTION,
     out_new: bool = OUT_NEW_OPTION,
     torque_nm: float | None = typer.Option(None, "--torque-nm", help="Open-loop torque per driven wheel [Nm]."),
-    torque_limit_nm: float | None = typer.Option(
-        None, "--torque-limit-nm", help="Lower the setup's wheel torque limit for this run [Nm] (first trials)."),
+    torque_limit_nm: float | None = TORQUE_LIMIT_OPTION,
     json_out: bool = JSON_OPTION,
     no_input: bool = typer.Option(False, "--no-input", help="Never prompt (CI); hardware then needs --yes."),
     yes: bool = YES_OPTION,

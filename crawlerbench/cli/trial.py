@@ -32,6 +32,7 @@ from .trial_options import (
     SEED_OPTION,
     SETUP_OPTION,
     STATION_OPTION,
+    TORQUE_LIMIT_OPTION,
     YES_OPTION,
     print_results,
     start_trial,
@@ -50,6 +51,7 @@ def trial(
     bitrate: int | None = BITRATE_OPTION,
     duration: float | None = typer.Option(None, "--duration", help="Trial length in s (default: the scenario's; "
                                                                    "limits are evaluated only for that length)."),
+    torque_limit_nm: float | None = TORQUE_LIMIT_OPTION,
     fast: bool = FAST_OPTION,
     seed: int = SEED_OPTION,
     out: Path | None = OUT_OPTION,
@@ -79,7 +81,8 @@ def trial(
         opts = RunOptions(
             od_file=od,
             setup=setup, ctrl=ctrl, scenario=scenario, profile=profile, plant=plant, bus=settings,  # type: ignore[arg-type]
-            duration_s=duration, fast=fast, seed=seed, out=out, out_new=out_new, no_input=no_input, yes=yes,
+            duration_s=duration, torque_limit_nm=torque_limit_nm, fast=fast, seed=seed, out=out, out_new=out_new,
+            no_input=no_input, yes=yes,
             operator=operator, station=station, realtime=realtime, live=sys.stdout.isatty() and not json_out,
             confirm=None if no_input else confirm, say=lambda text: ui.print(text, markup=False, highlight=False),
             steps=steps,

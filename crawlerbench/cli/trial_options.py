@@ -35,6 +35,8 @@ YES_OPTION = typer.Option(False, "--yes", help="Confirm enabling the drives on h
 OPERATOR_OPTION = typer.Option(None, "--operator", help="Operator name for the record.")
 STATION_OPTION = typer.Option(None, "--station", help="Test station for the record.")
 REALTIME_OPTION = typer.Option(True, "--realtime/--no-realtime", help="Try SCHED_FIFO + frozen GC.")
+TORQUE_LIMIT_OPTION = typer.Option(
+    None, "--torque-limit-nm", help="Lower the setup's wheel torque limit for this run [Nm] (first trials).")
 OD_OPTION = typer.Option(
     None, "--od", help="The drives' EDS/DCF (default: the profile's can.drive.od_file): the bench's assumptions are "
     "checked against it before anything is opened or enabled."

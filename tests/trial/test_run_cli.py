@@ -135,3 +135,20 @@ def test_trace_in_blf_on_request(tmp_path):
     assert r.returncode == 0, r.stderr
     ids = [m.arbitration_id for m in can.LogReader(tmp_path / "r" / "trace.blf")]
     assert ids.count(0x080) >= 25 and 0x205 in ids and 0x185 in ids
+
+
+@pytest.mark.parametrize("command", [["run"], ["trial", "nom"]])
+def test_torque_limit_option_on_run_and_trial(cli, tmp_path, command):
+    """Both trial commands take --torque-limit-nm: it lowers the limit (recorded), never raises it."""
+    out = tmp_path / "r"
+    code, stdout, stderr = cli(*command, "--plant", "sim", "--fast", "--no-input", "--duration", "2",
+                               "--torque-limit-nm", "20", "--out", str(out), "--json")
+    assert code in (0, 1), stderr  # a 2 s trial may fail the scenario's limits; it must run and record
+    record = json.loads(stdout)
+    assert record["torque_limit_nm"]["value"] == 20.0 and "--torque-limit-nm 20" in record["torque_limit_nm"]["source"]
+    code, _stdout, stderr = cli(*command, "--plant", "sim", "--fast", "--no-input", "--torque-limit-nm", "99",
+                                "--out", str(tmp_path / "r2"))
+    assert code == 2 and stderr.strip().splitlines() == [
+        "error: --torque-limit-nm: expected a wheel torque in (0, 54] Nm (it can only lower the 3wd limit of "
+        f"{record['profile']['path']}), found 99"]
+    assert not (tmp_path / "r2").exists()
