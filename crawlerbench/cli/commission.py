@@ -15,6 +15,7 @@ from ..devices.commission import READS, Commissioning, commission, fmt_value, pr
 from ..devices.od_check import default_cycle_ms, require_od_file
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, TRACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_positive, console, guarded
+from .profile_out import refuse_existing
 
 
 def _table(result: Commissioning, profile: Profile, where_: str) -> Table:
@@ -90,8 +91,7 @@ def commission_command(
     loaded = load_profile(profile)
     prof = loaded.doc
     require_od_file(prof, loaded.path, od, default_cycle_ms(prof))
-    if out is not None and out.exists() and not force:
-        raise UserError(f"{out}: exists; --force overwrites it")
+    refuse_existing(out, force)
     settings = bus_settings(interface, channel, bitrate, prof)
     try:
         network = connect_network(settings, trace)

@@ -35,7 +35,8 @@ from ..runtime.interrupts import InterruptGuard, interrupt_guard
 from ..runtime.loop import stop_drives
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, console, err_console, guarded
-from .profile_out import write_profile
+from .profile_out import refuse_existing, write_profile
+from .trial_options import PROFILE_OPTION
 
 Say = Callable[[str], None]
 SCALE_SPREAD_WARN = 0.03  # a scale known to worse than ±3 % (one standard error) is said so
@@ -197,7 +198,7 @@ def imu_sniff_command(
     interface: str | None = INTERFACE_OPTION,
     channel: str | None = CHANNEL_OPTION,
     bitrate: int | None = BITRATE_OPTION,
-    profile: str | None = typer.Option(None, "--profile", help="Profile name or path (default lab-crawler)."),
+    profile: str | None = PROFILE_OPTION,
     setup: str = typer.Option("3wd", "--setup", help="With --jog: which wheels push, and whose torque limit."),
     still_s: float = typer.Option(3.0, "--still-s", help="Seconds still before the motion (and half after it)."),
     motion_s: float = typer.Option(4.0, "--motion-s", help="Seconds of motion."),
@@ -213,8 +214,7 @@ def imu_sniff_command(
     """Find the IMU's rate field on the bus and propose the profile's can.imu section."""
     check_setup(setup)
     _check(still_s, motion_s, fraction, jog, rate, yes, no_input)
-    if out is not None and out.exists() and not force:
-        raise UserError(f"--out {out}: file exists; choose another name or pass --force to replace it")
+    refuse_existing(out, force)
     prof = load_profile(profile).doc
     settings = bus_settings(interface, channel, bitrate, prof)
     target = err_console if as_json else console

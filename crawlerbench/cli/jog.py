@@ -22,7 +22,8 @@ from ..runtime.interrupts import InterruptGuard, interrupt_guard
 from ..runtime.loop import stop_drives
 from .bus_options import BITRATE_OPTION, CHANNEL_OPTION, INTERFACE_OPTION, bus_settings
 from .common import EXIT_BUS, EXIT_FAIL, EXIT_OK, UserError, check_setup, console, err_console, guarded
-from .profile_out import set_drivetrain, write_profile
+from .profile_out import refuse_existing, set_drivetrain, write_profile
+from .trial_options import PROFILE_OPTION
 
 
 def _check_options(fraction: float, pulse_s: float, yes: bool, no_input: bool) -> None:
@@ -97,7 +98,7 @@ def jog_command(
     interface: str | None = INTERFACE_OPTION,
     channel: str | None = CHANNEL_OPTION,
     bitrate: int | None = BITRATE_OPTION,
-    profile: str | None = typer.Option(None, "--profile", help="Profile name or path (default lab-crawler)."),
+    profile: str | None = PROFILE_OPTION,
     setup: str = typer.Option("3wd", "--setup", help="Whose torque limit applies and which drivetrains have motors."),
     drivetrain: list[int] = typer.Option([], "--drivetrain", help="Jog only this drivetrain (repeatable)."),
     fraction: float = typer.Option(0.1, "--fraction", help="Pulse torque as a share of the setup's limit (0..1]."),
@@ -120,8 +121,7 @@ def jog_command(
     def say(line: str) -> None:
         target.print(line, markup=False, soft_wrap=True)
 
-    if out is not None and out.exists() and not force:
-        raise UserError(f"--out {out}: file exists; choose another name or pass --force to replace it")
+    refuse_existing(out, force)
     with Bench.open(settings, prof, setup, imu_required=False) as probe_bench:
         missing = missing_drives(probe_bench)
     if missing:

@@ -17,12 +17,17 @@ from ..config.loader import resolve
 from .common import EXIT_USAGE, UserError
 
 
+def refuse_existing(out: Path | None, force: bool) -> None:
+    """``--out`` must not replace a file unless ``--force``: asked before anything moves or is read."""
+    if out is not None and out.exists() and not force:
+        raise UserError(f"--out {out}: file exists; choose another name or pass --force to replace it")
+
+
 def write_profile(source: str | None, out: Path, edit: Callable[[Any], None], force: bool) -> Path:
     """Apply ``edit`` to the source profile's round-trip document, validate it, write it to ``out`` atomically."""
     from ..config.edit import edit_document, write_profile_atomically  # ruamel.yaml only when writing
 
-    if out.exists() and not force:
-        raise UserError(f"--out {out}: file exists; choose another name or pass --force to replace it")
+    refuse_existing(out, force)
     path = resolve(source or "lab-crawler", "profiles")
     try:
         text = edit_document(path.read_text(encoding="utf-8"), edit, str(path))

@@ -77,6 +77,15 @@ class StopReport:
         return all(self.confirmed.values())
 
 
+def stop_record(report: StopReport | None) -> dict:
+    """A record's ``safe_stop``: per node confirmed / final state / its ramp / the steps that raised, and
+    all problems; None is the emergency path (nothing waited for, nothing confirmed)."""
+    if report is None:
+        report = StopReport(problems=["emergency stop: unconfirmed"])
+    return {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems,
+            "errors": report.errors, "ramp_s": report.ramp_s}
+
+
 def _stop_rpdo(drive: Epos4Drive, now: float) -> None:
     with contextlib.suppress(Cia402Timeout):  # a goal not reached in time is judged by the confirmation
         drive.send_rpdo(now)
@@ -188,11 +197,12 @@ class Bench:
         was sent): each cycle's SYNC then waits for its RPDOs' echoes, so a controller that sends by ID
         priority cannot let the SYNC (0x80) overtake them; a cycle whose echoes are late is counted."""
         self.rpdo_order = {"checked": True, "cycles": 0, "late": 0}
+        self._echo_seen = self._echo_target = 0
         for drive in self.drives:
             self.network.subscribe(drive.rpdo_cob, self._on_rpdo_echo)
 
     def _on_rpdo_echo(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        self._echo_seen += 1
+        self._echo_seen += 1  # counts since the check began, so a late echo counts for its own cycle
         if self._echo_seen >= self._echo_target:
             self._echo.set()
 
@@ -201,6 +211,7 @@ class Bench:
         order["cycles"] += 1
         if self._echo_seen < self._echo_target and not self._echo.wait(0.2 * self.period_s):
             order["late"] += 1
+            self._echo_seen = self._echo_target  # a lost echo must not make every later cycle wait
 
     def _keep_heartbeat(self) -> None:
         """From the end of bring-up to the loop's first ``write``, the master heartbeat goes on (the runner
@@ -306,7 +317,10 @@ class Bench:
         now = self._clock()
         if self.rpdo_order["checked"]:
             self._echo.clear()
-            self._echo_seen, self._echo_target = 0, len(self.drives)
+            # echoes beyond the count are of frames no cycle waits for (the stop's RPDOs, an echo that came
+            # after its cycle gave up): dropped before this cycle's RPDOs go out, so they confirm nothing
+            self._echo_seen = min(self._echo_seen, self._echo_target)
+            self._echo_target += len(self.drives)  # this cycle's RPDOs
         for i, drive in enumerate(self.drives):
             was_streaming = drive.streaming
             drive.write_torque(float(torque[i]))
@@ -405,8 +419,14 @@ class Bench:
     def safe_stop(self, timeout_s: float = 1.0) -> StopReport:
         """Zero torque → quick stop (enabled drives), waiting for each drive's own ramp to end (speed
         below ``can.standstill_rpm``, at most ``can.quick_stop_timeout_s``) → disable voltage on every
-        drive, confirmed by a fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0 on answering
-        drives (the master's heartbeat stops now). Never raises on bus errors."""
+        drive, confirmed by a fresh statusword where the node answers → NMT pre-operational → 0x1016:01 = 0
+        on answering drives (the master's heartbeat stops now).
+
+        Never raises an Exception: each step of each drive runs on its own, so one drive's error (a bus
+        error, a corrupted frame's KeyError, anything) is recorded under that drive in the report and
+        the other drives' steps still run. A BaseException (the second Ctrl-C) is left to the caller,
+        whose answer is ``emergency_stop``.
+        """
         report = StopReport()
         self._handover.set()
         self.running = False

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import FailedError
-from .bench import Bench, StopReport
+from .bench import Bench, StopReport, stop_record
 from .epos4 import DriveError
 
 MIN_ANGLE_RAD = 0.0005  # wheel travel that counts as motion: 0.04 motor turns through 494:1, some 160
@@ -68,13 +68,6 @@ class JogResult:
                 "profile_direction": self.profile_direction, "polarity": self.polarity,
                 "measured_direction": self.measured_direction, "agrees": self.agrees, "problems": self.problems,
                 "verdict": self.verdict(), "safe_stop": self.stop}
-
-
-def stop_dict(report: StopReport | None) -> dict:
-    if report is None:
-        return {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"], "ramp_s": {}}
-    return {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems,
-            "ramp_s": report.ramp_s}
 
 
 def stop_bench(bench: Bench) -> StopReport | None:
@@ -137,7 +130,7 @@ def jog_one(bench: Bench, drivetrain: int, torque_nm: float, pulse_s: float, set
     finally:
         if bench.started:
             report = stop(bench)
-            result.stop = stop_dict(report)
+            result.stop = stop_record(report)
     return result
 
 

@@ -29,7 +29,7 @@ from ..config.profile import Profile
 from ..config.run_options import with_torque_limit
 from ..config.scenario import Scenario
 from ..control.factory import CONTROLLER_NAMES, make_controller
-from ..devices.bench import Bench, BringUpError, StopReport, cycle_ms_for
+from ..devices.bench import Bench, BringUpError, cycle_ms_for, stop_record
 from ..devices.epos4 import DriveError
 from ..devices.od_check import require_od_file
 from ..errors import CrawlerbenchError
@@ -465,10 +465,10 @@ def _shut_down(opts: RunOptions, run: TrialRun, guard: InterruptGuard) -> None:
     bench = run.bench
     if bench is not None and bench.started:  # bring-up failed or was interrupted half way
         report, path = stop_drives(bench, guard, emergency=run.emergency)
-        run.record["safe_stop"] = stop_section(report)
+        run.record["safe_stop"] = stop_record(report)
         run.record["stop_path"] = path
     elif bench is not None and guard.drives_live and run.outcome is None:  # bring-up began, no drive started
-        run.record["safe_stop"] = stop_section(bench.release())
+        run.record["safe_stop"] = stop_record(bench.release())
         run.record["stop_path"] = ["no drive was started: NMT pre-operational, heartbeat consumer released"]
     guard.drives_live = False
     guard.enter("record")
@@ -525,7 +525,7 @@ def _outcome_into_record(record: dict, outcome: LoopOutcome, out_dir: Path) -> N
     record["stop_detail"] = outcome.stop_detail
     record["stop_path"] = outcome.stop_path
     record["sync_at_stop"] = outcome.sync_at_stop
-    record["safe_stop"] = stop_section(report)  # type: ignore[arg-type]
+    record["safe_stop"] = stop_record(report)  # type: ignore[arg-type]
     if outcome.traceback_text and not isinstance(outcome.exception, KeyboardInterrupt):
         write_error_log(record, out_dir, outcome.traceback_text)
 
@@ -566,15 +566,6 @@ def _say(opts: RunOptions, text: str) -> None:
     answers a broken pipe with SystemExit(1), after pointing stdout at /dev/null)."""
     with contextlib.suppress(OSError, SystemExit):
         opts.say(text)
-
-
-def stop_section(report: StopReport | None) -> dict:
-    """The record's safe_stop: per node confirmed / final state / the steps that raised; all problems."""
-    if report is None:  # the emergency path: nothing waited for, nothing confirmed
-        return {"confirmed": {}, "final_state": {}, "problems": ["emergency stop: unconfirmed"], "errors": {},
-                "ramp_s": {}}
-    return {"confirmed": report.confirmed, "final_state": report.final_state, "problems": report.problems,
-            "errors": report.errors, "ramp_s": report.ramp_s}  # ramp_s: each quick-stopped drive's own ramp
 
 
 def metrics_from_signals(sig: dict[str, np.ndarray], driven: tuple[bool, ...],
