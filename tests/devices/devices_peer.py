@@ -23,6 +23,16 @@ from crawlerbench.protocol import objects as od
 DT = {8: datatypes.UNSIGNED8, 16: datatypes.UNSIGNED16, 32: datatypes.UNSIGNED32}
 
 
+def wait_until(predicate, timeout_s: float = 1.0) -> bool:
+    """Frames are handled on a notifier thread: wait (polling) for their effect; False on timeout."""
+    end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.005)
+    return True
+
+
 def unique_channel(prefix: str = "cb-dev") -> str:
     return f"{prefix}-{uuid.uuid4().hex[:10]}"
 

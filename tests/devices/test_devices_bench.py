@@ -8,6 +8,7 @@ import time
 
 import can
 import pytest
+from devices_peer import wait_until
 
 from crawlerbench.bus import BusSettings
 from crawlerbench.devices.bench import Bench, BringUpError, cycle_ms_for
@@ -23,16 +24,6 @@ OE, SOD, QSA = 0x27, 0x40, 0x07
 
 def _u(peer, index: int, sub: int, fmt: str) -> int:
     return struct.unpack(fmt, peer.node.get_data(index, sub))[0]
-
-
-def _wait(predicate, timeout_s: float = 1.0) -> bool:
-    """Frames sent to the peers are handled on their notifier thread: wait for the effect."""
-    end = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def _run(bench: Bench, torques: list[float], cycles: int):
@@ -92,7 +83,7 @@ def test_safe_stop_ends_every_drive_disabled_and_pre_operational(make_peers, mak
     report = bench.safe_stop()
     assert report.all_confirmed, report
     for p in peers.drives.values():
-        assert p.state == SOD and _wait(lambda p=p: p.node.nmt.state == "PRE-OPERATIONAL")
+        assert p.state == SOD and wait_until(lambda p=p: p.node.nmt.state == "PRE-OPERATIONAL")
         assert _u(p, od.CONSUMER_HEARTBEAT, 1, "<I") == 0  # the silent master leaves no heartbeat fault
         cws = [cw for cw, _t, _m in p.rpdos]
         assert 0x02 in cws and cws[-1] == 0x00  # quick stop, then disable voltage

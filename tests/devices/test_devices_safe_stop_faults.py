@@ -7,21 +7,13 @@ import struct
 import time
 
 import pytest
+from devices_peer import wait_until
 
 from crawlerbench.protocol import cobid
 
 pytestmark = pytest.mark.timeout(30)
 
 SOD = 0x40
-
-
-def _wait(predicate, timeout_s: float = 1.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > end:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def _stream(bench, cycles: int = 5) -> None:
@@ -42,7 +34,7 @@ def test_a_corrupted_heartbeat_cannot_cut_the_safe_stop(make_peers, make_bench) 
     report = bench.safe_stop()
     assert report.errors == {} and report.all_confirmed, report
     for p in peers.drives.values():
-        assert p.state == SOD and _wait(lambda p=p: p.node.nmt.state == "PRE-OPERATIONAL")
+        assert p.state == SOD and wait_until(lambda p=p: p.node.nmt.state == "PRE-OPERATIONAL")
         assert p.torques_applied[-1] == 0
 
 
@@ -68,8 +60,8 @@ def test_every_drive_is_stopped_when_another_drives_steps_raise(make_peers, make
     assert report.confirmed == {5: True, 6: True, 7: False}
     assert any("node 5: NMT pre-operational: KeyError" in p for p in report.problems)
     assert peers.drives[5].state == SOD and peers.drives[6].state == SOD  # the others were not skipped
-    assert _wait(lambda: peers.drives[6].node.nmt.state == "PRE-OPERATIONAL")
-    assert _wait(lambda: peers.drives[7].node.nmt.state == "PRE-OPERATIONAL")  # node 7's later steps still ran
+    assert wait_until(lambda: peers.drives[6].node.nmt.state == "PRE-OPERATIONAL")
+    assert wait_until(lambda: peers.drives[7].node.nmt.state == "PRE-OPERATIONAL")  # node 7's later steps still ran
 
 
 def test_malformed_frames_are_counted_never_raised(make_peers, make_bench) -> None:
@@ -82,7 +74,7 @@ def test_malformed_frames_are_counted_never_raised(make_peers, make_bench) -> No
     peers.send(cobid.COB_TPDO[0] + 5, b"\x37\x16")  # TPDO1 of 2 bytes
     peers.send(cobid.COB_TPDO[1] + 6, struct.pack("<i", 1))  # TPDO2 of 4 bytes
     peers.send(bench.profile.can.imu.can_id, b"\x01")  # an IMU frame too short for its value
-    assert _wait(lambda: len(bench.malformed_frames()) == 5), bench.malformed_frames()
+    assert wait_until(lambda: len(bench.malformed_frames()) == 5), bench.malformed_frames()
     counts = bench.malformed_frames()
     assert counts["node 6 EMCY"] == 1 and counts["node 7 heartbeat"] == 2
     assert counts["node 5 TPDO1"] == 1 and counts["node 6 TPDO2"] == 1 and counts["IMU"] == 1

@@ -11,7 +11,7 @@ import time
 
 import can
 import pytest
-from devices_peer import unique_channel
+from devices_peer import unique_channel, wait_until
 
 from crawlerbench.bus import BusSettings
 from crawlerbench.config import load_scenario
@@ -20,15 +20,6 @@ from crawlerbench.protocol import objects as eo
 from crawlerbench.sim.cia402 import Cia402, State
 from crawlerbench.sim.epos4_od import DEFAULT_DECELERATION_RPM_S
 from crawlerbench.sim.plant import SimulatedPlant
-
-
-def wait_until(pred, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def _moving_bench(profile, channel: str, cycles: int = 40) -> tuple[SimulatedPlant, Bench]:
